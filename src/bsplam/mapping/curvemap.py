@@ -336,7 +336,10 @@ def union_fit(
     order = np.argsort(u, kind="stable")
     u, pts, sig = u[order], pts[order], sig[order]
     pts = np.ascontiguousarray(pts)
-    t, P = fit_spline(u - u[0], pts, sig, params.knot_spacing_m)
+    try:
+        t, P = fit_spline(u - u[0], pts, sig, params.knot_spacing_m)
+    except np.linalg.LinAlgError:  # samples piled on a few parameters (a view end-on): no union
+        return None
     miss = spline_points(t, P, u - u[0]) - pts
     if math.sqrt(float(np.mean(np.sum(miss * miss, axis=1)))) > UNION_MAX_RMS_M:
         return None
