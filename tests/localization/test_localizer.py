@@ -234,3 +234,30 @@ def test_localizer_composes_odometry_onto_its_pose_and_corrects(lirmm_laser: Las
     empty = Localizer(pose=Pose(1.0, 1.0, 0.0))
     res = empty.update(step, lirmm_laser.scan(true), CurveMap(), [])
     assert res.pose == Pose(1.0, 1.0, 0.0).compose(step)
+
+
+@pytest.mark.parametrize("along", [-0.25, 0.1, 0.25])
+def test_a_wall_meeting_the_corridor_from_behind_does_not_pin_the_pose_along_it(
+    along: float,
+) -> None:
+    """A corridor wall mapped 4 cm off (map error) beside the end of a wall that meets it from
+    the other side (a T-junction seen from the corridor): laser points on the corridor wall must
+    not pair with that end, whose normal runs along the corridor; the pose stays the prediction
+    along the corridor (lirmm's full run lost 1.9 m there)."""
+    from bsplam.mapping.fitting import fit_points
+
+    laser = Laser(world_of([[-10.0, 1.0, 10.0, 1.0], [-10.0, -1.0, 10.0, -1.0]]))
+    xs = np.linspace(-10.0, 10.0, 801)
+    north = fit_points(np.column_stack([xs, np.full_like(xs, 1.04)]))
+    south = fit_points(np.column_stack([xs, np.full_like(xs, -1.0)]))
+    ys = np.linspace(1.0, 5.0, 161)
+    behind = fit_points(np.column_stack([np.zeros_like(ys), ys]), start_is_end=True)
+    curve_map = CurveMap()
+    curve_map.integrate([north, south, behind])
+    true = Pose(0.1, 0.0, 0.0)
+    scan = laser.scan(true)
+    pred = Pose(true.x + along, 0.02, 0.01)
+    res = correct(pred, scan, extract_curves(scan), curve_map)
+    assert res.quality.corrected
+    assert res.pose.x == pytest.approx(pred.x, abs=1e-6)
+    assert res.quality.observable_dims == 2

@@ -32,6 +32,7 @@ from bsplam.localization.refine import (
     Refinement,
     RefineParams,
     eigen_analysis,
+    point_normals,
     project_onto_observable,
     refine,
 )
@@ -59,7 +60,14 @@ COARSE_ITERATIONS = 1  # re-pair and re-align while a round moves the pose by > 
 COARSE_CONVERGED = (0.03, 0.01)  # [m, rad] smaller moves barely change the nearest-point pairs
 # (0.01 rad moves a point at 3 m by 3 cm); the refinement takes it from there
 # a correction beyond this is a wrong basin, not tracking (one step's odometry errs by millimetres):
-MAX_CORRECTION = (0.6, 0.35)  # [m, rad] about twice the 0.3 m / 0.2 rad it must absorb
+MAX_CORRECTION = (0.6, 0.35)  # [m, rad] about twice the 0.3 m / 0.2 rad it must absorb ...
+DRIFT_PER_METRE = (0.1, 0.05)  # [m/m, rad/m] ... plus what dead reckoning may drift over the
+# distance travelled since the last accepted correction (real wheel odometry: a few % of the distance
+# and a few degrees per metre), so that a pose left on odometry for a while can still be taken back
+TRUSTED_INLIERS = 0.5  # a correction with this share of its laser points on the map whose view
+# agrees with the map at least as well as the prediction's is not refused for low agreement: the
+# map disagrees there (a door open now, a wall mapped twice), not the pose; a kidnapped scan keeps
+# fewer points on the map (the kidnap detector's REJECTED_MAX_INLIERS is the same 0.5)
 EIGEN_FLOOR = 1e-9  # [equivalent points] eigenvalue floor when inverting the information
 
 
@@ -307,10 +315,12 @@ def correct(
     curve_map: CurveMap,
     params: LocalizerParams | None = None,
     view: MapView | None = None,
+    travelled: float = 0.0,
 ) -> LocalizationResult:
     """Correct `predicted` (map frame) with `scan` and its curves `observed` (robot frame)
     against `curve_map`; `view`: the map's curves indexed (`MapView(curve_map.curves)`, built
-    here when None)."""
+    here when None); `travelled` [m]: distance since the last accepted correction (widens the
+    accepted jump, DRIFT_PER_METRE)."""
     p = params or LocalizerParams()
     if view is None:
         view = MapView(curve_map.curves)
@@ -327,19 +337,24 @@ def correct(
     start, matched, anchors = graph_correction(
         predicted, observed, curve_map, p.coarse_iterations, p.refine.degenerate_eigenvalue
     )
-    ref = refine(points, start, predicted, view.dense, p.refine, anchors)
+    normals = point_normals(points)
+    ref = refine(points, start, predicted, view.dense, p.refine, anchors, normals)
     if ref is None and start != predicted:
-        ref = refine(points, predicted, predicted, view.dense, p.refine, anchors)
+        ref = refine(points, predicted, predicted, view.dense, p.refine, anchors, normals)
     attempt = None
     if ref is not None:
         counts = (len(observed), matched)
         attempt = _quality(LocalizationStatus.CORRECTED, ref, n_valid, scan, view, counts)
         supported = attempt.inlier_share * n_valid >= MIN_INLIER_POINTS
-        contradicted = attempt.map_tested >= MIN_TESTED and attempt.map_agreement < p.min_agreement
         jump = predicted.between(ref.pose)
         bounded = (
-            math.hypot(jump.x, jump.y) <= MAX_CORRECTION[0] and abs(jump.theta) <= MAX_CORRECTION[1]
+            math.hypot(jump.x, jump.y) <= (MAX_CORRECTION[0] + DRIFT_PER_METRE[0] * travelled)
+            and abs(jump.theta) <= MAX_CORRECTION[1] + DRIFT_PER_METRE[1] * travelled
         )
+        contradicted = attempt.map_tested >= MIN_TESTED and attempt.map_agreement < p.min_agreement
+        if contradicted and supported and bounded and attempt.inlier_share >= TRUSTED_INLIERS:
+            seen = map_agreement(scan, predicted, view.coarse)
+            contradicted = seen.tested >= MIN_TESTED and not attempt.map_agreement >= seen.share
         if supported and not contradicted and bounded:
             return LocalizationResult(ref.pose, predicted, attempt)
     # no acceptable correction: the prediction stands; what it should see decides the status
@@ -368,6 +383,7 @@ class Localizer:
         self.params = params or LocalizerParams()
         self.pose = Pose.identity() if pose is None else pose
         self._view: MapView | None = None  # memo of the indexed map curves, not state
+        self.travelled = 0.0  # [m] odometric distance since the last accepted correction
 
     def update(
         self, odom_delta: Pose, scan: Scan, curve_map: CurveMap, observed: Sequence[Curve]
@@ -378,6 +394,11 @@ class Localizer:
         curves = curve_map.curves
         if self._view is None or not self._view.same_curves(curves):
             self._view = MapView(curves, self._view)
-        result = correct(predicted, scan, observed, curve_map, self.params, self._view)
+        self.travelled += math.hypot(odom_delta.x, odom_delta.y)
+        result = correct(
+            predicted, scan, observed, curve_map, self.params, self._view, self.travelled
+        )
+        if result.quality.corrected:
+            self.travelled = 0.0
         self.pose = result.pose
         return result

@@ -23,7 +23,7 @@ import numba
 import numpy as np
 
 from bsplam.geometry.se2 import Pose, wrap_angle
-from bsplam.localization.curve_index import CurveIndex, grid_nearest_one
+from bsplam.localization.curve_index import CurveIndex, grid_nearest_facing
 
 GATES = (
     0.5,
@@ -48,6 +48,16 @@ INLIER_DISTANCE = 0.05  # [m] a laser point this close to a map curve is an inli
 END_WEIGHT = 3.0  # [equivalent points] an associated pair of real ends (a door jamb, a corner):
 # about the beams a 0.1 m jamb face returns at 2 m, and twice the degeneracy threshold, so one
 # pair makes the direction along its wall observable
+MIN_NORMAL_COS = math.cos(math.radians(45.0))  # a laser point pairs only with map samples whose
+# normal is within 45° of its own surface normal: a wrong pair (a wall end across a corner) is 90°
+# off, while the point normals below err by ≤ ~10° (4 cm noise over a 0.3 m chord at 4 m)
+NORMAL_HALF_CHORD = 0.1  # [m] a point's normal is that of the chord between the scan neighbours
+# this far on each side: long enough to average the range noise, short enough for a 0.25 m pillar
+NORMAL_MAX_NEIGHBOURS = 12  # beams searched on each side for that chord
+NORMAL_GAP = (0.1, 0.05)  # [m, m/m] consecutive points farther apart than 0.1 m + 5 % of the range
+# are on different surfaces (a depth jump): the chord stops there
+NORMAL_STRAIGHTNESS = (0.02, 0.01)  # [m, m/m] the point must lie this close to its chord (2 cm +
+# 1 % of the range: ~2 σ of the noise); else it is at a corner and its normal is unknown
 REPASS_MOVE = (0.05, 0.02)  # [m, rad] a pass that moved the pose more than this starts again with
 # the wide gates: points that were too far to pair at the start (a wall 3 m away under a 0.2 rad
 # error) pair now, and may observe a direction the first pass could not
@@ -126,6 +136,49 @@ def _normal_equations(P, x, pts, nrm, pair, c):  # noqa: ANN001,ANN202
 
 
 @numba.njit(cache=True)
+def point_normals(P):  # noqa: ANN001,ANN201
+    """Unit surface normals (K, 2) of laser points P (K, 2, scan order, robot frame) from the chord
+    between the neighbours NORMAL_HALF_CHORD away on the same surface; (0, 0) where unknown (a
+    corner, an isolated point)."""
+    n = P.shape[0]
+    out = np.zeros((n, 2))
+    for k in range(n):
+        r = math.hypot(P[k, 0], P[k, 1])
+        gap = NORMAL_GAP[0] + NORMAL_GAP[1] * r
+        a = k
+        b = k
+        for side in range(2):
+            step = -1 if side == 0 else 1
+            j = k
+            for _ in range(NORMAL_MAX_NEIGHBOURS):
+                nj = j + step
+                if nj < 0 or nj >= n:
+                    break
+                if math.hypot(P[nj, 0] - P[j, 0], P[nj, 1] - P[j, 1]) > gap:
+                    break
+                j = nj
+                if math.hypot(P[j, 0] - P[k, 0], P[j, 1] - P[k, 1]) >= NORMAL_HALF_CHORD:
+                    break
+            if side == 0:
+                a = j
+            else:
+                b = j
+        dx = P[b, 0] - P[a, 0]
+        dy = P[b, 1] - P[a, 1]
+        L = math.hypot(dx, dy)
+        if L < NORMAL_HALF_CHORD:
+            continue
+        nx = -dy / L
+        ny = dx / L
+        off = abs(nx * (P[k, 0] - P[a, 0]) + ny * (P[k, 1] - P[a, 1]))
+        if off > NORMAL_STRAIGHTNESS[0] + NORMAL_STRAIGHTNESS[1] * r:
+            continue
+        out[k, 0] = nx
+        out[k, 1] = ny
+    return out
+
+
+@numba.njit(cache=True)
 def _add_anchors(A, B, x, c, weight, H, g):  # noqa: ANN001,ANN202
     """Add the point-to-point pairs (robot-frame A[k] ↔ map-frame B[k]) to H and g in place: two
     residual rows each (x and y), `weight` equivalent points, Cauchy-weighted on the distance."""
@@ -172,6 +225,7 @@ def _observable_step(H, g, threshold, scale):  # noqa: ANN001,ANN202
 @numba.njit(cache=True)
 def _refine_loop(
     P,
+    Q,
     A,
     B,
     aw,
@@ -189,8 +243,9 @@ def _refine_loop(
     threshold,
     scale,
 ):  # noqa: ANN001,ANN202
-    """Rounds of (pair each point with its nearest sample within the gate; `inner` GN steps, the
-    anchors A ↔ B added with weight aw); the last gate repeats (once) unless the pose stopped."""
+    """Rounds of (pair each point with its nearest sample within the gate whose normal agrees with
+    the point's normal Q (robot frame; (0, 0): any); `inner` GN steps, the anchors A ↔ B added
+    with weight aw); the last gate repeats (once) unless the pose stopped."""
     n = P.shape[0]
     x = x0.copy()
     pair = np.full(n, -1, dtype=np.int64)
@@ -207,7 +262,11 @@ def _refine_loop(
         for k in range(n):
             wx = cs * P[k, 0] - sn * P[k, 1] + x[0]
             wy = sn * P[k, 0] + cs * P[k, 1] + x[1]
-            m, _ = grid_nearest_one(wx, wy, pts, start, ox, oy, cell, nx, ny, gate)
+            qx = cs * Q[k, 0] - sn * Q[k, 1]
+            qy = sn * Q[k, 0] + cs * Q[k, 1]
+            m, _ = grid_nearest_facing(
+                wx, wy, qx, qy, MIN_NORMAL_COS, nrm, pts, start, ox, oy, cell, nx, ny, gate
+            )
             pair[k] = m
             if m >= 0:
                 used += 1
@@ -256,6 +315,7 @@ def refine(
     index: CurveIndex,
     params: RefineParams | None = None,
     anchors: tuple[np.ndarray, np.ndarray] | None = None,
+    normals: np.ndarray | None = None,
 ) -> Refinement | None:
     """Minimise Σ ρ(point-to-curve distance) over the pose from `start`; None when a round pairs
     fewer than MIN_USED_POINTS points.
@@ -265,7 +325,9 @@ def refine(
     end points of observed curves (robot frame, (E, 2)) and the map curve ends they were
     associated with (map frame, (E, 2)): point-to-point pairs, the only two-sided information
     along a wall that ends (a point-to-curve residual cannot tell a scan that stops short of the
-    map curve's end), each weighing END_WEIGHT laser points.
+    map curve's end), each weighing END_WEIGHT laser points. `normals` (K, 2): the points' unit
+    surface normals (robot frame, `point_normals`; (0, 0) unknown); a point pairs only with map
+    samples facing the same way (MIN_NORMAL_COS). None: any sample.
     """
     p = params or RefineParams()
     if len(index) == 0:
@@ -275,6 +337,11 @@ def refine(
         A = B = np.zeros((0, 2))
     else:
         A, B = (np.ascontiguousarray(a, dtype=float).reshape(-1, 2) for a in anchors)
+    Q = (
+        np.zeros_like(P)
+        if normals is None
+        else np.ascontiguousarray(normals, dtype=float).reshape(-1, 2)
+    )
     x = start.as_array()
     # the disc the queries stay in: the farthest point, the widest gate, and the moves a
     # correction may make (a wider move is refused by the caller anyway)
@@ -283,6 +350,7 @@ def refine(
         x0 = x
         x, H, used, sr2, n_in = _refine_loop(
             P,
+            Q,
             A,
             B,
             END_WEIGHT,

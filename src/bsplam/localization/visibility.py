@@ -2,7 +2,8 @@
 
 A map curve sample in the laser's field of view and range, facing the beam, is *in view*: the beam
 towards it either returns at its range (confirmed), returns sooner (occluded: no evidence), or goes
-through it (contradicted: the map says wall where the laser saw free space). No map sample in view
+through it (contradicted: the map says wall where the laser saw free space). A long-range laser's
+no-return is no evidence (NO_RETURN_FREE_RANGE); the range tolerance grows with the range. No map sample in view
 means nothing to match against (open space, a new area); samples in view that the scan does not fit,
 or that it contradicts, mean things to match that do not match.
 """
@@ -19,7 +20,13 @@ from bsplam.localization.curve_index import CurveIndex
 from bsplam.scan import Scan
 
 AGREEMENT_TOLERANCE = 0.1  # [m] range agreement: 10 σ of the near laser noise, ≥ 2.5 σ at 4 m,
-# plus a few cm of pose error before the correction
+# plus a few cm of pose error before the correction ...
+AGREEMENT_TOLERANCE_REL = 0.03  # [m/m] ... or 3 % of the range when more: a 0.01 rad heading
+# error and the map's own error put a wall at 10 m ~0.1-0.3 m off in range
+NO_RETURN_FREE_RANGE = 20.0  # [m] a no-return beam of a laser reaching at most this far says
+# "free up to range_max" (a 4 m laser indoors: nothing within 4 m); a long-range one (a SICK's 80 m)
+# indoors misses glass, black and steeply-seen surfaces far more often than it sees nothing in
+# 80 m: its no-returns are no evidence
 MIN_INCIDENCE_COS = 0.3  # a sample seen at more than ~72° from its normal is grazing: the nearest
 # beam hits the same wall metres away in range, so it is not counted
 
@@ -78,12 +85,15 @@ def map_agreement(scan: Scan, pose: Pose, index: CurveIndex) -> MapAgreement:
     r = scan.ranges[beam]
     with np.errstate(invalid="ignore"):
         through = ~np.isfinite(r) & (r > 0) | (r >= scan.range_max)  # no return: free to range_max
+        if scan.range_max > NO_RETURN_FREE_RANGE:
+            through[:] = False
         known = scan.valid[beam] | through
     measured = np.where(through, scan.range_max, r)
-    in_view = in_fov & facing & (rho < scan.range_max - AGREEMENT_TOLERANCE)
+    tol = np.maximum(AGREEMENT_TOLERANCE, AGREEMENT_TOLERANCE_REL * rho)
+    in_view = in_fov & facing & (rho < scan.range_max - tol)
     considered = in_view & known
-    confirmed = considered & (np.abs(measured - rho) <= AGREEMENT_TOLERANCE)
-    contradicted = considered & (measured > rho + AGREEMENT_TOLERANCE)
+    confirmed = considered & (np.abs(measured - rho) <= tol)
+    contradicted = considered & (measured > rho + tol)
     return MapAgreement(
         int(np.count_nonzero(in_view)),
         int(np.count_nonzero(confirmed)),
