@@ -292,13 +292,13 @@ def bench_sweep(opts: BenchOptions) -> dict:
     import tempfile
     from pathlib import Path
 
+    from bsplam.pipeline.interrupts import sigint_ignored
     from bsplam.pipeline.sweep import (
         DASK_EXTRA,
         dask_available,
         local_cluster_options,
         make_tasks,
         run_sweep,
-        sigint_ignored,
     )
 
     if not dask_available():

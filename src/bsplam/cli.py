@@ -119,38 +119,28 @@ def replay(
 ) -> None:
     """Localization and mapping on a recorded CARMEN log (no exploration)."""
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
     from rich.table import Table
 
     from bsplam.io.outputs import prepare_out_dir
+    from bsplam.pipeline.interrupts import deferred_interrupts
     from bsplam.pipeline.replay import (
         ReplayOptions,
         default_out_dir,
-        deferred_interrupts,
         replay_metrics,
         write_outputs,
     )
     from bsplam.pipeline.replay import replay as run_replay
+    from bsplam.progress import progress_reporter
 
     out_dir = prepare_out_dir(out if out is not None else default_out_dir(log))
-    err = Console(stderr=True)
-    bar = Progress(
-        "[progress.description]{task.description}",
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeRemainingColumn(),
-        console=err,
-        transient=True,
-    )
-    with bar:
-        task = bar.add_task(log.name, total=None)
+    with progress_reporter(f"bsplam replay {log.name}", unit="scans") as update:
         try:
             result = run_replay(
                 log,
                 ReplayOptions(
                     relations=relations, max_scans=max_scans, odometry_only=odometry_only
                 ),
-                lambda done, total: bar.update(task, completed=done, total=total),
+                update,
             )
         except KeyboardInterrupt:
             print("bsplam: interrupted before the first scan; nothing written", file=sys.stderr)
@@ -392,9 +382,13 @@ def experiment(
 
 
 def main() -> None:
-    """Console entry point: one line and exit code 2 on bad input, never a traceback."""
+    """Console entry point: one line and exit code 2 on bad input, never a traceback; SIGTERM
+    stops a command like Ctrl-C (typer turns a stray KeyboardInterrupt into exit code 130)."""
+    from bsplam.pipeline.interrupts import sigterm_as_interrupt
+
     try:
-        app()
+        with sigterm_as_interrupt():
+            app()
     except InputError as e:
         print(f"bsplam: error: {e}", file=sys.stderr)
         sys.exit(2)

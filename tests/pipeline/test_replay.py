@@ -16,10 +16,10 @@ from bsplam.errors import InputError
 from bsplam.geometry.se2 import Pose
 from bsplam.io.carmen import CarmenLog
 from bsplam.io.outputs import TMP_PREFIX, read_curves, read_occupancy_map, read_tum
+from bsplam.pipeline.interrupts import deferred_interrupts
 from bsplam.pipeline.replay import (
     ReplayOptions,
     default_out_dir,
-    deferred_interrupts,
     replay,
     replay_metrics,
     write_outputs,

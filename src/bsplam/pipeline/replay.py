@@ -13,13 +13,10 @@ Every trajectory is in the start frame: the robot's first odometry pose is the o
 
 from __future__ import annotations
 
-import contextlib
 import math
-import signal
-import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from itertools import islice
 from pathlib import Path
@@ -44,6 +41,7 @@ from bsplam.mapping.curvemap import CurveMap
 from bsplam.mapping.fitting import extract_curves
 from bsplam.mapping.occupancy import RESOLUTION, OccupancyGrid, OccupancyGridBuilder
 from bsplam.metrics import RelationErrors, relation_errors
+from bsplam.pipeline.interrupts import deferred_interrupts, sigterm_as_interrupt
 
 ProgressCallback = Callable[[int, int], None]  # (scans done, expected total)
 # A scan's curves join the curve map once the robot moved this far from the last keyframe: dense
@@ -60,7 +58,6 @@ DIAGNOSTIC_COLUMNS = (
     "inlier_share", "rms_residual_m", "observable_dims", "map_tested", "map_agreement",
     "map_curves",
 )  # fmt: skip
-_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 # Corrections that leave the pose a bare prediction against a map in view (or with nothing seen):
 # integrating then would draw the walls a second time, shifted.
 _NO_INTEGRATION = (LocalizationStatus.MISMATCH, LocalizationStatus.NO_SCAN)
@@ -184,39 +181,6 @@ class Replayer:
         self.odom.append(self.origin.between(rec.odom_pose))
 
 
-@contextlib.contextmanager
-def deferred_interrupts() -> Iterator[list[int]]:
-    """SIGINT and SIGTERM wait until the block ends (the list gets the signals that came), so
-    the files being written are all written; the caller decides what to do after."""
-    came: list[int] = []
-    if threading.current_thread() is not threading.main_thread():
-        yield came
-        return
-    old = {s: signal.signal(s, lambda signum, frame: came.append(signum)) for s in _STOP_SIGNALS}
-    try:
-        yield came
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    """SIGTERM raises KeyboardInterrupt like SIGINT, so both end the loop the same way."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
-
-    old = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
-
-
 def replay(
     log_path: str | Path, options: ReplayOptions, progress: ProgressCallback | None = None
 ) -> ReplayResult:
@@ -229,7 +193,7 @@ def replay(
     scan_ms: list[float] = []
     interrupted = False
     t_start = time.perf_counter()
-    with _sigterm_as_interrupt():
+    with sigterm_as_interrupt():
         try:
             total = log.count_laser_lines() if progress else 0
             if options.max_scans is not None:
@@ -244,7 +208,25 @@ def replay(
             interrupted = True
     if not system.times:
         raise KeyboardInterrupt  # stopped before the first scan: nothing to write
-    result = ReplayResult(
+    with deferred_interrupts() as came:  # a signal now would lose every scan done
+        result = _result(system, log, options, scan_ms, time.perf_counter() - t_start, interrupted)
+        if relations is not None:
+            result.relations = relation_errors(result.times, result.est, relations)
+            result.odometry_relations = relation_errors(result.times, result.odom, relations)
+    result.interrupted |= bool(came)
+    return result
+
+
+def _result(
+    system: Replayer,
+    log: CarmenLog,
+    options: ReplayOptions,
+    scan_ms: list[float],
+    wall_s: float,
+    interrupted: bool,
+) -> ReplayResult:
+    """The records, maps and counts of what `system` did, as one result."""
+    return ReplayResult(
         log=log.path,
         options=options,
         times=np.array(system.times),
@@ -254,7 +236,7 @@ def replay(
         grid=system.grid.grid(),
         stats=log.stats,
         scan_ms=np.array(scan_ms),
-        wall_s=time.perf_counter() - t_start,
+        wall_s=wall_s,
         interrupted=interrupted,
         diagnostics=system.diagnostics,
         extra={
@@ -263,10 +245,6 @@ def replay(
             "localization": dict(sorted(system.status.items())),
         },
     )
-    if relations is not None:
-        result.relations = relation_errors(result.times, result.est, relations)
-        result.odometry_relations = relation_errors(result.times, result.odom, relations)
-    return result
 
 
 def _relations_block(err: RelationErrors | None) -> dict | None:

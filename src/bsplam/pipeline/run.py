@@ -21,6 +21,7 @@ import numpy as np
 from bsplam.geometry.curve import Curve
 from bsplam.geometry.se2 import Pose, wrap_angle
 from bsplam.mapping.segmentation import SegmentationParams
+from bsplam.pipeline.interrupts import deferred_interrupts, sigterm_as_interrupt
 from bsplam.scan import Scan
 from bsplam.sim.freespace import free_space
 from bsplam.sim.laser import Laser
@@ -388,7 +389,10 @@ class SplamRun:
                     progress(step + 1, self.options.max_steps)
         except KeyboardInterrupt:
             interrupted = True
-        return self._result(gt, est, odom, step_ms, time.perf_counter() - t_run, interrupted)
+        with deferred_interrupts() as came:  # a signal now would lose every step done
+            result = self._result(gt, est, odom, step_ms, time.perf_counter() - t_run, interrupted)
+        result.interrupted |= bool(came)
+        return result
 
     def _result(self, gt, est, odom, step_ms, wall_s: float, interrupted: bool) -> RunResult:  # noqa: ANN001
         n = min(len(gt), len(est), len(odom), len(self.est_frames))
@@ -556,9 +560,7 @@ def execute_run(
     from bsplam.io.outputs import prepare_out_dir
 
     prepare_out_dir(out)  # refuse a bad --out before simulating anything
-    from bsplam.pipeline.replay import _sigterm_as_interrupt, deferred_interrupts
-
-    with _sigterm_as_interrupt():
+    with sigterm_as_interrupt():
         result = SplamRun(world, options).run(progress)
     with deferred_interrupts() as came:
         metrics = write_run_outputs(result, out)

@@ -32,11 +32,10 @@ import queue
 import shlex
 import signal
 import tempfile
-import threading
 import time
 import traceback
 import uuid
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -44,6 +43,7 @@ from typing import Protocol
 import numpy as np
 
 from bsplam.errors import InputError
+from bsplam.pipeline.interrupts import deferred_interrupts, sigint_ignored, sigterm_as_interrupt
 from bsplam.sim.world import World
 
 DASK_EXTRA = "pip install 'bsplam[dask]'"  # what the no-Dask error tells the user to run
@@ -493,20 +493,6 @@ def dask_available() -> bool:
     return True
 
 
-@contextlib.contextmanager
-def sigint_ignored() -> Iterator[None]:
-    """SIGINT ignored while worker processes start: they inherit it, so a Ctrl-C on the terminal
-    (sent to the whole process group) reaches only the sweep process, which stops them itself."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, old)
-
-
 @dataclass(frozen=True)
 class DaskStopFlag:
     """A task's `stop()` on a Dask worker: is the sweep's stop event set on the scheduler?"""
@@ -674,7 +660,6 @@ def run_sweep(
     `task_fn` (default `run_task`) must be importable by the workers (a module-level function).
     """
     from bsplam.io.outputs import prepare_out_dir
-    from bsplam.pipeline.replay import _sigterm_as_interrupt, deferred_interrupts
 
     if (scheduler is not None or engine == "dask") and not dask_available():
         raise InputError(f"--scheduler needs Dask, the optional extra [dask]: {DASK_EXTRA}")
@@ -706,7 +691,7 @@ def run_sweep(
 
     report()
     interrupted = False
-    with _sigterm_as_interrupt():
+    with sigterm_as_interrupt():
         if todo:
             eng = None
             try:
