@@ -125,6 +125,7 @@ def replay(
     from bsplam.pipeline.interrupts import deferred_interrupts
     from bsplam.pipeline.replay import (
         ReplayOptions,
+        check_inputs,
         default_out_dir,
         replay_metrics,
         write_outputs,
@@ -132,16 +133,12 @@ def replay(
     from bsplam.pipeline.replay import replay as run_replay
     from bsplam.progress import progress_reporter
 
+    options = ReplayOptions(relations=relations, max_scans=max_scans, odometry_only=odometry_only)
+    check_inputs(log, options)
     out_dir = prepare_out_dir(out if out is not None else default_out_dir(log))
     with progress_reporter(f"bsplam replay {log.name}", unit="scans") as update:
         try:
-            result = run_replay(
-                log,
-                ReplayOptions(
-                    relations=relations, max_scans=max_scans, odometry_only=odometry_only
-                ),
-                update,
-            )
+            result = run_replay(log, options, update)
         except KeyboardInterrupt:
             print("bsplam: interrupted before the first scan; nothing written", file=sys.stderr)
             raise typer.Exit(130) from None

@@ -181,14 +181,26 @@ class Replayer:
         self.odom.append(self.origin.between(rec.odom_pose))
 
 
+def check_inputs(log_path: str | Path, options: ReplayOptions) -> CarmenLog:
+    """The log, once the options, the relations file and the log's first usable scan are
+    checked (`InputError`), so that a bad input is refused before anything is written."""
+    log = CarmenLog(Path(log_path))
+    if options.max_scans is not None and options.max_scans < 1:
+        raise InputError(f"--max-scans {options.max_scans}: must be at least 1")
+    if options.relations:
+        read_relations(options.relations)
+    records = iter(log)
+    next(records, None)  # a log without a usable scan raises here
+    records.close()
+    return log
+
+
 def replay(
     log_path: str | Path, options: ReplayOptions, progress: ProgressCallback | None = None
 ) -> ReplayResult:
     """Replay the log; Ctrl-C or SIGTERM stops it early with what was done (`interrupted`)."""
-    log = CarmenLog(Path(log_path))
+    log = check_inputs(log_path, options)
     relations = read_relations(options.relations) if options.relations else None
-    if options.max_scans is not None and options.max_scans < 1:
-        raise InputError(f"--max-scans {options.max_scans}: must be at least 1")
     system = Replayer(options)
     scan_ms: list[float] = []
     interrupted = False
