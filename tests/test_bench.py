@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -61,3 +62,22 @@ def test_tiled_world_sees_the_same_walls_in_every_copy():
         dx, dy = i * (x1 - x0 + 1.0), j * (y1 - y0 + 1.0)
         got = caster.cast(Pose(pose.x + dx, pose.y + dy, pose.theta), angles, 4.0)
         np.testing.assert_allclose(got, ref, atol=1e-9)
+
+
+def test_replay_memory_keys_are_per_child(tmp_path):
+    """Each replay's peak memory is its own child's (`os.wait4`), on the log under BSPLAM_DATA."""
+    import bz2
+
+    head = Path(__file__).parent / "data" / "logs" / "intel_head.clf"
+    (tmp_path / "intel.clf.bz2").write_bytes(bz2.compress(head.read_bytes()))
+    out = subprocess.run(
+        [BSPLAM, "bench", "--json", "--quick", "--only", "replay_memory"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "BSPLAM_DATA": str(tmp_path)},
+    )
+    assert out.returncode == 0, out.stderr
+    doc = json.loads(out.stdout)
+    assert doc["replay_scans"] == 10 and doc["replay_scans_quarter"] == 2
+    assert 50 < doc["replay_peak_rss_mb_quarter"] < 2000 and 50 < doc["replay_peak_rss_mb"] < 2000

@@ -26,6 +26,7 @@ BENCHMARKS: dict[str, str] = {
     "relocalize": "bsplam.bench:bench_relocalize",
     "amcl": "bsplam.bench:bench_amcl",
     "run": "bsplam.pipeline.bench_run:bench_run",
+    "replay_memory": "bsplam.pipeline.bench_run:bench_replay_memory",
     "sweep": "bsplam.bench:bench_sweep",
 }
 

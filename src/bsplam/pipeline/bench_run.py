@@ -1,42 +1,74 @@
-"""Benchmarks of whole runs: `step_ms_p50` and the peak memory of a full `lirmm` run.
+"""Benchmarks of whole runs: `step_ms_p50` and the peak memory of a full `lirmm` run, and the
+peak memory of the Intel replay (the whole log and its first quarter: memory must not grow with
+the log's length beyond the map itself).
 
-The run goes in a child process (`python -m bsplam run`), so its peak resident set is its own
-(`resource.getrusage(RUSAGE_CHILDREN)`), not the bench process's.
+Each run goes in a child process (`python -m bsplam ...`) whose own peak resident set comes from
+`os.wait4` (per child; `RUSAGE_CHILDREN` would give the largest of all children so far).
 """
 
 from __future__ import annotations
 
 import json
-import resource
+import os
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
 QUICK_STEPS = 200  # --quick: enough steps to check the keys
+QUICK_SCANS = 200  # --quick: replay scans
 BENCH_WORLD = "lirmm"
+REPLAY_LOG = "intel.clf.bz2"
+# Where the real logs are: $BSPLAM_DATA, else the team's shared data next to the repository (as
+# `bsplam experiment` looks for them).
+DATA_DIR = Path(os.environ.get("BSPLAM_DATA", "../shared/data"))
 
 
-def _child_run(args: list[str]) -> tuple[dict, float]:
-    """metrics.json of `bsplam run ARGS` in a child process, and the child's peak RSS [MB]."""
+def _child(command: list[str]) -> tuple[dict, float]:
+    """metrics.json of `bsplam COMMAND --out TMP` run in a child process, and its peak RSS [MB]."""
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "bsplam", "run", *args, "--out", tmp]
-        subprocess.run(cmd, check=True, capture_output=True)
+        cmd = [sys.executable, "-m", "bsplam", *command, "--out", tmp]
+        with open(Path(tmp) / "stderr.txt", "w+b") as err:
+            proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err)
+            _, status, usage = os.wait4(proc.pid, 0)
+            proc.returncode = os.waitstatus_to_exitcode(status)
+            if proc.returncode != 0:
+                err.seek(0)
+                raise subprocess.CalledProcessError(proc.returncode, cmd, stderr=err.read())
         metrics = json.loads((Path(tmp) / "metrics.json").read_text())
-    peak_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss  # Linux: kilobytes
-    return metrics, peak_kb / 1024.0
+    return metrics, usage.ru_maxrss / 1024.0  # Linux: kilobytes
 
 
 def bench_run(opts) -> dict:  # noqa: ANN001 - bsplam.bench.BenchOptions
     """`step_ms_p50`: median wall time of one whole step of `bsplam run lirmm` (seed 0, a full
     exploration); `peak_rss_mb`: that run's peak resident memory."""
-    args = [BENCH_WORLD, "--seed", "0"]
+    args = ["run", BENCH_WORLD, "--seed", "0"]
     if opts.quick:
         args += ["--max-steps", str(QUICK_STEPS)]
-    metrics, peak = _child_run(args)
+    metrics, peak = _child(args)
     return {
         "step_ms_p50": round(metrics["ms_per_step"]["p50"], 3),
         "step_ms_p95": round(metrics["ms_per_step"]["p95"], 3),
         "run_steps": metrics["steps"],
         "peak_rss_mb": round(peak, 1),
     }
+
+
+def bench_replay_memory(opts) -> dict:  # noqa: ANN001 - bsplam.bench.BenchOptions
+    """`replay_peak_rss_mb`: peak resident memory of `bsplam replay intel.clf.bz2` (the whole
+    log); `replay_peak_rss_mb_quarter`: the same for its first quarter."""
+    log = DATA_DIR / REPLAY_LOG
+    if not log.is_file():
+        return {"replay_peak_rss_mb": f"skipped (no {log}; set BSPLAM_DATA)"}
+    from bsplam.io.carmen import CarmenLog
+
+    lines = CarmenLog(log).count_laser_lines()
+    full = min(lines, QUICK_SCANS) if opts.quick else None
+    quarter = max((full or lines) // 4, 1)
+    out = {}
+    for key, scans in (("replay_peak_rss_mb", full), ("replay_peak_rss_mb_quarter", quarter)):
+        args = ["replay", str(log)] + ([] if scans is None else ["--max-scans", str(scans)])
+        metrics, peak = _child(args)
+        out[key] = round(peak, 1)
+        out[key.replace("peak_rss_mb", "scans")] = metrics["scans_used"]
+    return out
