@@ -2,6 +2,11 @@
 peak memory of the Intel replay (the whole log and its first quarter: memory must not grow with
 the log's length beyond the map itself).
 
+Numba compiles each jitted function in the first process that calls it and caches it on disk;
+the compilation holds ~250 MB more at its peak than the run itself. The peaks are of runs with
+the cache filled (a short unmeasured warm-up first); `first_run_peak_rss_mb` is the one-time
+peak of a short run that compiles everything (an empty cache directory).
+
 Each run goes in a child process (`python -m bsplam ...`) whose own peak resident set comes from
 `os.wait4` (per child; `RUSAGE_CHILDREN` would give the largest of all children so far).
 """
@@ -24,12 +29,12 @@ REPLAY_LOG = "intel.clf.bz2"
 DATA_DIR = Path(os.environ.get("BSPLAM_DATA", "../shared/data"))
 
 
-def _child(command: list[str]) -> tuple[dict, float]:
+def _child(command: list[str], env: dict[str, str] | None = None) -> tuple[dict, float]:
     """metrics.json of `bsplam COMMAND --out TMP` run in a child process, and its peak RSS [MB]."""
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "bsplam", *command, "--out", tmp]
         with open(Path(tmp) / "stderr.txt", "w+b") as err:
-            proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err)
+            proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, env=env)
             _, status, usage = os.wait4(proc.pid, 0)
             proc.returncode = os.waitstatus_to_exitcode(status)
             if proc.returncode != 0:
@@ -41,16 +46,19 @@ def _child(command: list[str]) -> tuple[dict, float]:
 
 def bench_run(opts) -> dict:  # noqa: ANN001 - bsplam.bench.BenchOptions
     """`step_ms_p50`: median wall time of one whole step of `bsplam run lirmm` (seed 0, a full
-    exploration); `peak_rss_mb`: that run's peak resident memory."""
-    args = ["run", BENCH_WORLD, "--seed", "0"]
-    if opts.quick:
-        args += ["--max-steps", str(QUICK_STEPS)]
-    metrics, peak = _child(args)
+    exploration); `peak_rss_mb`: that run's peak resident memory (numba cache filled);
+    `first_run_peak_rss_mb`: a QUICK_STEPS run compiling every jitted function it calls."""
+    short = ["run", BENCH_WORLD, "--seed", "0", "--max-steps", str(QUICK_STEPS)]
+    with tempfile.TemporaryDirectory() as cache:
+        _, first = _child(short, {**os.environ, "NUMBA_CACHE_DIR": cache})
+    _child(short)  # fills the cache the measured run uses
+    metrics, peak = _child(short if opts.quick else short[:4])
     return {
         "step_ms_p50": round(metrics["ms_per_step"]["p50"], 3),
         "step_ms_p95": round(metrics["ms_per_step"]["p95"], 3),
         "run_steps": metrics["steps"],
         "peak_rss_mb": round(peak, 1),
+        "first_run_peak_rss_mb": round(first, 1),
     }
 
 
@@ -65,6 +73,7 @@ def bench_replay_memory(opts) -> dict:  # noqa: ANN001 - bsplam.bench.BenchOptio
     lines = CarmenLog(log).count_laser_lines()
     full = min(lines, QUICK_SCANS) if opts.quick else None
     quarter = max((full or lines) // 4, 1)
+    _child(["replay", str(log), "--max-scans", str(QUICK_SCANS)])  # fills the numba cache
     out = {}
     for key, scans in (("replay_peak_rss_mb", full), ("replay_peak_rss_mb_quarter", quarter)):
         args = ["replay", str(log)] + ([] if scans is None else ["--max-scans", str(scans)])
