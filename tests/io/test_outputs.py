@@ -201,3 +201,69 @@ def test_interrupted_atomic_open_leaves_nothing(tmp_path):
 def test_table_has_header_and_microsecond_floats(tmp_path):
     p = outputs.write_table(tmp_path / "t.tsv", ("t", "status"), [(976052857.3375301, "ok")])
     assert p.read_text() == "t\tstatus\n976052857.337530\tok\n"
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.lists(
+        st.tuples(st.integers(1, 3), st.integers(0, 8), st.integers(0, 2**31 - 1)),
+        max_size=6,
+    )
+)
+def test_curves_json_round_trip_is_exact(tmp_path_factory, specs):
+    curves = []
+    for degree, extra, seed in specs:
+        n = degree + 1 + extra
+        pts = np.random.default_rng(seed).uniform(-1e3, 1e3, (n, 2))
+        curves.append(Curve(degree, clamped_uniform_knots(n, degree), pts))
+    p = tmp_path_factory.mktemp("curves") / "curves.json"
+    write_curves(p, curves)
+    back = read_curves(p)
+    assert len(back) == len(curves)
+    for a, b in zip(curves, back, strict=True):
+        assert a.degree == b.degree
+        np.testing.assert_array_equal(a.knots, b.knots)
+        np.testing.assert_array_equal(a.control_points, b.control_points)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.integers(1, 40),
+    st.integers(1, 40),
+    st.integers(0, 2**31 - 1),
+    st.tuples(_coord, _coord),
+    st.sampled_from([0.01, 0.05, 0.1, 0.25]),
+)
+def test_occupancy_map_round_trip_keeps_every_class(
+    tmp_path_factory, rows, cols, seed, origin, res
+):
+    cls = np.random.default_rng(seed).choice([OCCUPIED, FREE, UNKNOWN], (rows, cols))
+    grid = OccupancyGrid.from_classes(cls.astype(np.int8), origin, res)
+    y = write_occupancy_map(tmp_path_factory.mktemp("map") / "map.yaml", grid)
+    back = read_occupancy_map(y)
+    np.testing.assert_array_equal(back.classes(), cls)
+    assert back.origin == pytest.approx(origin, abs=1e-6) and back.resolution == res
+
+
+_json_leaf = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(2**53), 2**53),
+    st.floats(allow_nan=False, allow_infinity=False),
+    st.text(max_size=12),
+)
+_json = st.recursive(
+    _json_leaf,
+    lambda inner: st.one_of(
+        st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=8), inner, max_size=4)
+    ),
+    max_leaves=20,
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.dictionaries(st.text(max_size=10), _json, max_size=6))
+def test_metrics_json_round_trip(tmp_path_factory, metrics):
+    p = tmp_path_factory.mktemp("metrics") / "metrics.json"
+    write_metrics(p, metrics)
+    assert read_metrics(p) == metrics
