@@ -10,6 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from scipy import ndimage
 from scipy.interpolate import BSpline
 from scipy.spatial import cKDTree
@@ -529,3 +532,51 @@ def test_cli_bad_world_exits_2_with_one_line():
         [str(bsplam), "scan", "lirm", "--pose", "0", "0", "0"], capture_output=True, text=True
     )
     assert r.returncode == 2 and "did you mean 'lirmm'?" in r.stderr and r.stderr.count("\n") == 1
+
+
+_WORLD_KEYS = ["name", "start", "walls", "kidnaps", "robot", "laser", "odometry", "segment",
+               "polyline", "polygon", "circle", "arc", "spline", "center", "radius", "start",
+               "end", "control_points", "degree", "step", "to", "beams", "range_max", "fov"]  # fmt: skip
+_world_leaf = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-5, 1000),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from(["", "x", "nan", "random", "1e999"]),
+)
+_world_value = st.recursive(
+    _world_leaf,
+    lambda inner: st.one_of(
+        st.lists(inner, max_size=5),
+        st.dictionaries(st.sampled_from(_WORLD_KEYS), inner, max_size=4),
+    ),
+    max_leaves=25,
+)
+_GOOD = """start: [1.0, 1.0, 0.0]
+walls:
+  - polygon: [[0, 0], [4, 0], [4, 3], [0, 3]]
+  - circle: {center: [2.5, 2.0], radius: 0.3}
+"""
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.one_of(
+        st.dictionaries(st.sampled_from(_WORLD_KEYS), _world_value, max_size=6).map(
+            lambda d: yaml.safe_dump(d).encode()
+        ),
+        st.tuples(st.integers(0, len(_GOOD)), st.binary(max_size=20)).map(
+            lambda cut: _GOOD.encode()[: cut[0]] + cut[1] + _GOOD.encode()[cut[0] :]
+        ),
+        st.binary(max_size=200),
+    )
+)
+def test_fuzzed_world_files_raise_only_input_error(tmp_path_factory, data):
+    p = tmp_path_factory.mktemp("fuzz") / "w.yaml"
+    p.write_bytes(data)
+    try:
+        world = load_world(p)
+    except InputError as e:
+        assert "\n" not in str(e) and "w.yaml" in str(e)
+        return
+    assert isinstance(world, World) and len(world.segments) + len(world.arcs) > 0
