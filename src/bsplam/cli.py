@@ -293,7 +293,8 @@ def sweep(
     world_refs = [w.strip() for w in worlds.split(",") if w.strip()]
     tasks = make_tasks(world_refs, parse_seeds(seeds), tuple(kidnap or ()), max_steps)
     with progress_reporter(f"bsplam sweep → {out}", unit="runs") as update:
-        outcome = run_sweep(tasks, out, workers or os.cpu_count() or 1, scheduler, progress=update)
+        n_workers = workers if workers is not None else os.cpu_count() or 1
+        outcome = run_sweep(tasks, out, n_workers, scheduler, progress=update)
     table = Table(
         title=f"bsplam sweep: {len(outcome.rows)} runs → {outcome.out_dir}",
         caption="counts of runs; means over the complete (ok) runs",
