@@ -4,7 +4,6 @@ run / replay / sweep refused with one line, exit code 2 and nothing written."""
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 from pathlib import Path
 
@@ -39,17 +38,24 @@ def test_open_space_falls_back_to_odometry_without_a_kidnap(tmp_path: Path) -> N
     )
 
 
-def _bsplam(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "bsplam", *args], capture_output=True, text=True, timeout=120
-    )
+def _bsplam(monkeypatch, capsys, *args: str) -> tuple[int, str]:
+    """`bsplam ARGS` in this process through the console entry point: (exit code, stderr)."""
+    from bsplam.cli import main
+
+    monkeypatch.setattr(sys, "argv", ["bsplam", *args])
+    code = 0
+    try:
+        main()
+    except SystemExit as e:
+        code = int(e.code or 0)
+    return code, capsys.readouterr().err
 
 
-def _refused(p: subprocess.CompletedProcess, needle: str) -> None:
-    assert p.returncode == 2, p.stderr
-    lines = p.stderr.strip().splitlines()
+def _refused(result: tuple[int, str], needle: str) -> None:
+    code, err = result
+    assert code == 2, err
+    lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("bsplam: error: ") and needle in lines[0]
-    assert "Traceback" not in p.stderr
 
 
 @pytest.mark.parametrize(
@@ -73,42 +79,45 @@ def _refused(p: subprocess.CompletedProcess, needle: str) -> None:
     ],
 )
 def test_bad_options_are_one_line_and_write_nothing(
-    tmp_path: Path, args: list[str], needle: str
+    tmp_path: Path, monkeypatch, capsys, args: list[str], needle: str
 ) -> None:
+    monkeypatch.chdir(tmp_path)
     out = tmp_path / "o"
-    _refused(_bsplam(*args, "--out", str(out)), needle)
+    _refused(_bsplam(monkeypatch, capsys, *args, "--out", str(out)), needle)
     assert not out.exists()
 
 
 @pytest.mark.parametrize("command", ["run", "replay"])
-def test_out_that_cannot_be_a_directory(tmp_path: Path, command: str) -> None:
+def test_out_that_cannot_be_a_directory(tmp_path: Path, monkeypatch, capsys, command: str) -> None:
     """`--out` below a file cannot be created (a read-only directory is no test as root)."""
     blocker = tmp_path / "file"
     blocker.write_text("x")
     source = str(WORLD) if command == "run" else str(INTEL)
-    _refused(_bsplam(command, source, "--out", str(blocker / "sub")), "--out")
+    _refused(_bsplam(monkeypatch, capsys, command, source, "--out", str(blocker / "sub")), "--out")
     assert blocker.read_text() == "x"
 
 
 @pytest.mark.parametrize(
     "content", [b"", b"# comments only\n", bytes(range(256)) * 8, b"ODOM 0 0 0 0 0 0 1 h 0\n"]
 )
-def test_log_without_a_usable_scan_is_refused_before_writing(tmp_path: Path, content) -> None:
+def test_log_without_a_usable_scan_is_refused_before_writing(
+    tmp_path: Path, monkeypatch, capsys, content
+) -> None:
     log = tmp_path / "hopeless.clf"
     log.write_bytes(content)
     out = tmp_path / "o"
-    _refused(_bsplam("replay", str(log), "--out", str(out)), "hopeless.clf")
+    _refused(_bsplam(monkeypatch, capsys, "replay", str(log), "--out", str(out)), "hopeless.clf")
     assert not out.exists()
 
 
-def test_replay_warns_once_and_counts_skipped_lines(tmp_path: Path) -> None:
+def test_replay_warns_once_and_counts_skipped_lines(tmp_path: Path, monkeypatch, capsys) -> None:
     lines = INTEL.read_text().splitlines()
     bad = [i for i, ln in enumerate(lines) if ln.startswith("FLASER")][3]
     lines.insert(bad, "FLASER 3 1.0 garbage")
     log = tmp_path / "bad.clf"
     log.write_text("\n".join(lines) + "\n")
-    p = _bsplam("replay", str(log), "--out", str(tmp_path / "o"))
-    assert p.returncode == 0, p.stderr
-    warnings = [ln for ln in p.stderr.splitlines() if "warning" in ln]
+    code, err = _bsplam(monkeypatch, capsys, "replay", str(log), "--out", str(tmp_path / "o"))
+    assert code == 0, err
+    warnings = [ln for ln in err.splitlines() if "warning" in ln]
     assert len(warnings) == 1 and "skipped 1" in warnings[0] and f"line {bad + 1}" in warnings[0]
     assert json.loads((tmp_path / "o" / "metrics.json").read_text())["skipped_lines"] == 1
