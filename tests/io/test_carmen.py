@@ -260,3 +260,25 @@ def test_fuzzed_logs_raise_only_input_error(tmp_path_factory, junk, where):
         assert math.isfinite(r.timestamp)
         assert np.all(np.isfinite(r.odom_pose))
         assert np.all(np.isfinite(r.scan.points()))
+
+
+def test_inf_and_below_minimum_beams_are_dropped_not_the_scan(tmp_path):
+    lines = _lines(INTEL)
+    i = next(k for k, ln in enumerate(lines) if ln.startswith("FLASER"))
+    tok = lines[i].split()
+    tok[2], tok[3], tok[4], tok[5] = "inf", "-inf", "0.0", "0.01"  # beams 0-3
+    lines[i] = " ".join(tok)
+    log = CarmenLog(_write(tmp_path, lines))
+    recs = list(log)
+    assert len(recs) == 10 and log.stats.skipped_lines == 0 and log.stats.dropped_beams == 4
+    assert not recs[0].scan.valid[:4].any() and recs[0].scan.valid[4:].sum() > 100
+    assert np.isfinite(recs[0].scan.points()).all()
+
+
+def test_a_log_without_odom_lines_replays_from_the_laser_lines(tmp_path):
+    """FLASER lines carry their own odometry: ODOM lines are not needed."""
+    lines = [ln for ln in _lines(INTEL) if not ln.startswith("ODOM")]
+    log = CarmenLog(_write(tmp_path, lines))
+    recs = list(log)
+    assert len(recs) == 10 and log.stats.odom_lines == 0 and log.stats.skipped_lines == 0
+    assert recs[-1].odom_pose == list(CarmenLog(INTEL))[-1].odom_pose
