@@ -153,9 +153,38 @@ def fig5(opts: ExperimentOptions) -> Report:
             "steps",
         ],  # fmt: skip
         rows,
+        notes=fig5_verdict(rows),
         figures=figures,
         json={"rows": rows},
     )
+
+
+FIG5_TARGETS = "ATE ≤ 0.10 m and ≤ 0.25 × odometry only, map error ≤ 0.05 m, no collision, coverage ≥ 0.90, complete"
+
+
+def fig5_verdict(rows: list[list]) -> list[str]:
+    """One line per world: localized against odometry only, and issue 4's targets met or missed."""
+    lines = []
+    for odo, loc in zip(rows[0::2], rows[1::2]):
+        w, _, ate, map_err, coll, cov, done, _ = loc
+        missed = [
+            name
+            for name, ok in (
+                (f"ATE {format_cell(ate)} m", ate <= 0.10 and ate <= 0.25 * odo[2]),
+                (f"map error {format_cell(map_err)} m", map_err <= 0.05),
+                (f"{coll} collisions", coll == 0),
+                (f"coverage {format_cell(cov)}", cov >= 0.90),
+                ("exploration not complete", done),
+            )
+            if not ok
+        ]
+        ratio = ate / odo[2] if odo[2] > 0 else math.nan
+        lines.append(
+            f"- **{w}**: localized ATE = {format_cell(ratio)} × odometry only "
+            f"({format_cell(ate)} vs {format_cell(odo[2])} m); targets ({FIG5_TARGETS}): "
+            + ("all met." if not missed else "missed: " + ", ".join(missed) + ".")
+        )
+    return lines
 
 
 # --------------------------------------------------------------------------- kidnap
@@ -282,6 +311,7 @@ def kidnap(opts: ExperimentOptions) -> Report:
             for n, v in summary.items()
         )
         + f"; bsplam false merges (error > 0.3 m): {false_merges}.",
+        *kidnap_verdict(summary),
     ]
     return Report(
         "kidnap",
@@ -294,6 +324,22 @@ def kidnap(opts: ExperimentOptions) -> Report:
         notes=notes,
         json=summary | {"false_merges": false_merges, "trials": len(rows)},
     )  # fmt: skip
+
+
+def kidnap_verdict(summary: dict[str, dict]) -> list[str]:
+    """Issue 6's comparison: bsplam's success rate ≥ AMCL's on the same map, and its median
+    recovery no longer; said as won or lost, with the numbers."""
+    ours, theirs = summary.get("bsplam"), summary.get("amcl")
+    if ours is None or theirs is None:
+        return ["AMCL was not run (install the `[baselines]` extra): no comparison."]
+    rate_ok = ours["success_rate"] >= theirs["success_rate"]
+    a, b = ours["median_recovery_steps"], theirs["median_recovery_steps"]
+    time_ok = a is not None and (b is None or a <= b)
+    return [
+        f"Against AMCL on the same map: success rate {ours['success_rate']:.2f} vs "
+        f"{theirs['success_rate']:.2f} ({'not lower' if rate_ok else 'LOWER'}), median recovery "
+        f"{format_cell(a)} vs {format_cell(b)} steps ({'not longer' if time_ok else 'LONGER'})."
+    ]
 
 
 # --------------------------------------------------------------------------- exploration
@@ -330,7 +376,27 @@ def exploration(opts: ExperimentOptions) -> Report:
          "metres to 95 %", "final coverage", "steps", "path [m]", "complete", "tree nodes",
          "ATE [m]", "collisions"],
         rows,
+        notes=exploration_verdict(rows),
     )  # fmt: skip
+
+
+def exploration_verdict(rows: list[list]) -> list[str]:
+    """Per world: SRT's path to 90 % and 95 % coverage against the frontier explorer's."""
+    by = {(r[0], r[1]): r for r in rows}
+    lines = []
+    for w in dict.fromkeys(r[0] for r in rows):
+        srt, fr = by.get((w, "srt")), by.get((w, "frontier"))
+        if srt is None or fr is None:
+            continue
+        parts = []
+        for label, i in (("90 %", 3), ("95 %", 5)):
+            a, b = srt[i], fr[i]
+            if a is None or b is None:
+                parts.append(f"{label}: SRT {format_cell(a)} m, frontier {format_cell(b)} m")
+            else:
+                parts.append(f"{label}: SRT {a / b:.2f} × the frontier explorer's path")
+        lines.append(f"- **{w}**: " + "; ".join(parts) + ".")
+    return lines
 
 
 # --------------------------------------------------------------------------- relations
@@ -377,6 +443,14 @@ def relations(opts: ExperimentOptions) -> Report:
         + "; ".join(f"{n}: {a:.4f} ± {b:.4f}" for n, a, b in PUBLISHED_INTEL)
         + "."
     ]
+    intel = blocks.get("intel", {}).get("translational_error_m")
+    if intel:
+        beaten = [n for n, a, _ in PUBLISHED_INTEL if intel["mean"] <= a]
+        notes.append(
+            f"Intel: bsplam {intel['mean']:.3f} ± {intel['std']:.3f} m; "
+            + (f"as good as or better than {', '.join(beaten)}." if beaten
+               else "worse than every published row.")
+        )  # fmt: skip
     return Report(
         "relations",
         "Real laser logs: replay and relation errors (Kümmerle et al. 2009)",
@@ -403,14 +477,34 @@ SPEED_ANCHORS = {
 }
 
 
+SPEED_TARGETS = {  # issue targets: key -> (at most?, bound)
+    "features_ms_per_scan": (True, 1.0),
+    "localize_ms_per_scan": (True, 2.0),
+    "step_ms_p50": (True, 5.0),
+    "relocalize_ms": (True, 10.0),
+    "relocalize_10x_cost_ratio": (True, 3.0),
+    "peak_rss_mb": (True, 500.0),
+    "replay_peak_rss_mb": (True, 500.0),
+    "sweep_speedup_2_workers": (False, 1.7),
+}
+
+
+def speed_verdict(key: str, value: object) -> str:
+    """ "met" / "MISSED" against SPEED_TARGETS, "" for keys without a target."""
+    if key not in SPEED_TARGETS or not isinstance(value, int | float):
+        return ""
+    at_most, bound = SPEED_TARGETS[key]
+    return "met" if (value <= bound if at_most else value >= bound) else "MISSED"
+
+
 def speed(opts: ExperimentOptions) -> Report:
-    """The `bsplam bench` figures, with the anchors beside them."""
+    """The `bsplam bench` figures, with the anchors and targets beside them."""
     from bsplam.bench import run_benchmarks
 
     res = run_benchmarks()
-    rows = [[k, v, SPEED_ANCHORS.get(k, "")] for k, v in res.items()]
+    rows = [[k, v, SPEED_ANCHORS.get(k, ""), speed_verdict(k, v)] for k, v in res.items()]
     return Report("speed", "Speed (`bsplam bench`, one run, medians)", "bsplam bench --json",
-                  ["key", "value", "anchor / target"], rows, json=res)  # fmt: skip
+                  ["key", "value", "anchor / target", "target"], rows, json=res)  # fmt: skip
 
 
 EXPERIMENTS: dict[str, Callable[[ExperimentOptions], Report]] = {
