@@ -18,6 +18,7 @@ from bsplam.pipeline.experiments import (
     fig5_verdict,
     kidnap_plan,
     kidnap_verdict,
+    online_estimate,
     speed_verdict,
 )
 
@@ -118,3 +119,14 @@ def test_fig5_on_a_small_world(tmp_path):
     assert loc[2] == metrics["ate_rmse_m"] and loc[3] == metrics["map_error_m"]
     assert rep.figures[0].exists() and rep.figures[0].stat().st_size > 10_000
     assert "two_rooms" in rep.markdown(tmp_path)
+
+
+def test_online_estimate_hides_the_steps_between_detection_and_merge():
+    est = np.arange(30, dtype=float).reshape(10, 3)
+    online = online_estimate(est, {"step": 2, "detected_step": 3, "recovered_step": 6})
+    assert np.isnan(online[3:6]).all()
+    assert np.array_equal(online[:3], est[:3]) and np.array_equal(online[6:], est[6:])
+    never = online_estimate(est, {"step": 2, "detected_step": 4, "recovered_step": None})
+    assert np.isnan(never[4:]).all() and np.array_equal(never[:4], est[:4])
+    undetected = online_estimate(est, {"step": 2, "detected_step": None, "recovered_step": None})
+    assert np.array_equal(undetected, est)

@@ -272,7 +272,7 @@ def kidnap(opts: ExperimentOptions) -> Report:
         (k,) = r["metrics"]["kidnaps"]
         s = k["step"]
         post = slice(s, s + POST_KIDNAP_STEPS)
-        ours = score_recovery(r["est"][post], r["gt"][post])
+        ours = score_recovery(online_estimate(r["est"], k)[post], r["gt"][post])
         scores["bsplam"].append(ours)
         bad = k["recovered_step"] is not None and (k["pose_error_m"] or 0.0) > 0.3
         false_merges += int(bad)
@@ -324,6 +324,18 @@ def kidnap(opts: ExperimentOptions) -> Report:
         notes=notes,
         json=summary | {"false_merges": false_merges, "trials": len(rows)},
     )  # fmt: skip
+
+
+def online_estimate(est: np.ndarray, kidnap: dict) -> np.ndarray:
+    """The estimates (start frame, (n, 3)) as the system knew them at each step: from the
+    detection until the merge the pose lives in the new map's frame, whose place in the old one
+    is not known yet (the run's trajectory re-expresses it afterwards): those steps are NaN, so
+    that recovery is scored no earlier than the merge, as AMCL's is scored online."""
+    online = est.copy()
+    detected, recovered = kidnap["detected_step"], kidnap["recovered_step"]
+    if detected is not None:
+        online[detected : len(est) if recovered is None else recovered] = np.nan
+    return online
 
 
 def kidnap_verdict(summary: dict[str, dict]) -> list[str]:
