@@ -14,6 +14,7 @@ from bsplam.kidnap.matching import (
     MatchStatus,
     MatchTolerance,
     SignatureStore,
+    _subset_codes,
     relationship_correspondences,
 )
 from bsplam.kidnap.signature import make_signature
@@ -148,3 +149,21 @@ def test_a_mirror_image_place_does_not_match() -> None:
     assert store.match(make_signature(mirrored), MatchTolerance.from_noise(0.003)).status is (
         MatchStatus.NONE
     )
+
+
+def test_a_sub_set_whose_close_distances_swap_order_still_matches() -> None:
+    """Landmark 2 nearly equidistant from 0 and 1 (3 mm longer to 0), seen 6 mm shifted so that
+    it is now nearer to 0: the two sorted distances swap, the relationship matrix pairs nothing,
+    and the sub-set must still find the place."""
+    stored = np.array([[0.0, 0.0], [3.0, 0.0], [1.503, 3.5], [0.3, -2.0]])
+    seen_old = stored + [[0.0, 0.0], [0.0, 0.0], [-0.006, 0.0], [0.0, 0.0]]
+    order = [_subset_codes(p, np.arange(4)[None])[1].tolist() for p in (stored, seen_old)]
+    assert order[0] != order[1]  # the swap happened
+    store = SignatureStore()
+    store.add(make_signature(np.vstack([stored, [[3.5, 3.5]]])), 0)  # its zone has 5 landmarks
+    T = Pose(2.0, -1.0, 0.6)
+    seen = T.inverse_transform_points(seen_old)
+    result = store.match(make_signature(seen), MatchTolerance.from_noise(0.005))
+    assert result.status is MatchStatus.UNIQUE
+    dxy, dth = _pose_error(result.best.transform, T, seen.mean(axis=0))
+    assert dxy <= 0.01 and dth <= 0.005

@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import Enum
-from itertools import combinations
+from itertools import combinations, permutations
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -46,6 +46,9 @@ SUBSET_SIZE = 4  # landmarks per sub-set code: 6 distances (3 would match by cha
 SUBSET_MAX_LANDMARKS = 9  # sub-sets of a stored zone's 9 most central landmarks: C(9,4) = 126
 SUBSET_NEAREST = 8  # stored codes looked at per found sub-set code (nearest first, within ε_d)
 SUBSET_QUERY_MAX = 10  # sub-sets of the 10 most central found landmarks: C(10,4) = 210 lookups
+SUBSET_HITS = SUBSET_NEAREST * math.comb(SUBSET_QUERY_MAX, SUBSET_SIZE)  # stored codes looked at
+# per query: a zone of few landmarks has few sub-sets, each then looks further (a 4-landmark zone
+# against 10 000 stored ones had its true code beyond its 8 nearest: chance codes crowd it out)
 VOTE_BIN_M = 0.2  # [m] sub-set hypotheses within a bin of this size (and `VOTE_BIN_RAD`) agree
 VOTE_BIN_RAD = 0.1  # [rad]
 MAX_VERIFIED = 8  # at most this many voted transforms are verified per query (best voted first)
@@ -58,6 +61,7 @@ DISTINCT_RAD = 0.1  # [rad] ... or rotating it more differently than this
 RIVAL_RATIO = 0.6  # a place pairing < 60 % of the best place's landmarks is a coincidence, no rival
 
 _QUAD = np.array(list(combinations(range(SUBSET_SIZE), 2)), np.intp)  # the 6 pairs of 4 points
+_PERMS = np.array(list(permutations(range(SUBSET_SIZE))), np.intp)  # the 24 pairings of 4 points
 
 
 @dataclass(frozen=True)
@@ -160,6 +164,23 @@ def _vote_correspondences(sp: np.ndarray, fp: np.ndarray, n: int) -> np.ndarray:
     ok &= np.all(np.sort(best, axis=1) == np.arange(n), axis=1)  # a permutation
     best[~ok] = -1
     return best
+
+
+def _closest_pairing(ref: np.ndarray, cur: np.ndarray, eps: float) -> np.ndarray:
+    """For sets of 4 points ref, cur (H, 4, 2): the pairing (H, 4) (cur index per ref point) whose
+    6 distances agree best (smallest largest difference), -1 rows where that exceeds eps [m].
+
+    The relationship matrix needs the sorted distances in the same order in both codes; two
+    distances closer than the noise can swap, and then its vote fails: this search does not care.
+    """
+    dr = np.hypot(*(ref[:, _QUAD[:, 0]] - ref[:, _QUAD[:, 1]]).transpose(2, 0, 1))  # (H, 6)
+    pc = cur[:, _PERMS]  # (H, 24, 4, 2)
+    dc = np.hypot(*(pc[:, :, _QUAD[:, 0]] - pc[:, :, _QUAD[:, 1]]).transpose(3, 0, 1, 2))
+    worst = np.max(np.abs(dc - dr[:, None]), axis=2)  # (H, 24)
+    best = np.argmin(worst, axis=1)
+    out = _PERMS[best].copy()
+    out[worst[np.arange(len(best)), best] > eps] = -1
+    return out
 
 
 def _rms(ref: np.ndarray, T: Pose, cur: np.ndarray) -> float:
@@ -349,14 +370,21 @@ class SignatureStore:
         qkeys, qpairs = _subset_codes(found.positions, qsets)
         # the nearest stored codes only: a query's true match is among its nearest in code space,
         # and bounding the hits keeps the cost flat as the store grows
-        dist, nn = self._set_tree.query(
-            qkeys, k=SUBSET_NEAREST, p=np.inf, distance_upper_bound=tol.distance_eps
-        )
+        k = min(max(SUBSET_NEAREST, SUBSET_HITS // len(qsets)), len(self._sets))
+        dist, nn = self._set_tree.query(qkeys, k=k, p=np.inf, distance_upper_bound=tol.distance_eps)
+        dist, nn = dist.reshape(len(qsets), -1), nn.reshape(len(qsets), -1)
         qi, kth = np.nonzero(np.isfinite(dist))
         if not len(qi):
             return []
         si = nn[qi, kth]
         corr = _vote_correspondences(self._set_pairs[si], qpairs[qi], SUBSET_SIZE)
+        failed = np.flatnonzero(corr[:, 0] < 0)  # distances within the noise swapped order
+        if len(failed):
+            corr[failed] = _closest_pairing(
+                self._landmarks[self._sets[si[failed]]],
+                found.positions[qsets[qi[failed]]],
+                tol.distance_eps,
+            )
         good = corr[:, 0] >= 0
         qi, si, corr = qi[good], si[good], corr[good]
         if not len(qi):
@@ -365,7 +393,7 @@ class SignatureStore:
         cur = found.positions[np.take_along_axis(qsets[qi], corr, 1)]
         H = _align_many(ref, cur)
         fit = np.max(np.hypot(*(_moved(H, cur) - ref).transpose(2, 0, 1)), axis=1)
-        H = H[fit <= tol.verify_radius]
+        H, fit = H[fit <= tol.verify_radius], fit[fit <= tol.verify_radius]
         if not len(H):
             return []
         # vote: where each hypothesis puts the found zone's centroid, and its rotation, binned
@@ -373,9 +401,12 @@ class SignatureStore:
         bins = np.floor(np.column_stack([at / VOTE_BIN_M, H[:, 2] / VOTE_BIN_RAD])).astype(np.int64)
         _, inverse, counts = np.unique(bins, axis=0, return_inverse=True, return_counts=True)
         inverse = inverse.reshape(-1)
+        best_fit = np.full(len(counts), np.inf)
+        np.minimum.at(best_fit, inverse, fit)
+        lone_only = counts.max() == 1  # a zone of 4 landmarks: every place is one sub-set
         out = []
-        for b in np.argsort(-counts, kind="stable")[:MAX_VERIFIED]:
-            if counts[b] == 1 and out:
+        for b in np.lexsort((best_fit, -counts))[:MAX_VERIFIED]:  # most votes, then best fit
+            if counts[b] == 1 and out and not lone_only:
                 break  # a lone sub-set only counts while nothing better was found
             cand = self._verify(found, Pose(*np.median(H[inverse == b], axis=0)), tol)
             if cand is not None:
