@@ -141,6 +141,18 @@ def test_kidnap_is_detected_and_recovered(tmp_path: Path) -> None:
     assert (tmp_path / "figures" / "kidnap.png").exists()
 
 
+def test_a_kidnap_before_anything_distinctive_was_mapped_is_unresolvable(tmp_path: Path) -> None:
+    """`STEP:random` at step 3: a free pose drawn from the seed; the map then holds no zone
+    signature, so the old map is discarded (the paper) and the kidnap says so."""
+    world = load_world(str(WORLD))
+    o = execute_run(str(WORLD), seed=0, kidnaps=("3:random",), max_steps=40, out_dir=tmp_path)
+    (k,) = o.metrics["kidnaps"]
+    assert world.distance_to_walls(np.array(k["to"][:2])[None])[0] > world.robot.radius
+    assert k["detected_step"] is not None and k["detected_step"] - 3 <= 3
+    assert k["unresolvable"] is True and k["recovered_step"] is None
+    assert o.metrics["false_kidnap_detections"] == 0
+
+
 @pytest.mark.parametrize(
     ("args", "needle"),
     [

@@ -196,6 +196,7 @@ class SplamRun:
         self.kidnap_figures: list[dict] = []
         self._odom_prev = self.robot.odom_pose
         self._last_key: Pose | None = None
+        self._correction: Pose | None = None  # this step's localization correction (detector)
         self._bumped = False
         self._distance = 0.0
         self._collisions = 0
@@ -228,13 +229,14 @@ class SplamRun:
             self.localizer.pose = self.localizer.pose.compose(delta)
             return self.localizer.pose, None, observed
         result = self.localizer.update(delta, scan, self.curve_map, observed)
+        self._correction = result.predicted.between(result.pose)
         return result.pose, result.quality, observed
 
     def _watch_kidnap(self, step: int, quality, parent_unreachable: bool) -> None:  # noqa: ANN001
         """Kidnap detection (the paper's two signs) and, on detection, the switch to a new map."""
         if self.options.odometry_only:
             return
-        if not self.detector.update(quality, parent_unreachable):
+        if not self.detector.update(quality, parent_unreachable, self._correction):
             return
         pending = [k for k in self.kidnaps if k.detected_step is None and k.step <= step]
         if pending:
