@@ -162,3 +162,15 @@ def test_a_snap_of_the_heading_from_tracking_is_a_kidnap() -> None:
     # ordinary corrections never trip it
     ok = KidnapDetector()
     assert not any(ok.update(GOOD, correction=Pose(0.2, 0.1, -0.12)) for _ in range(100))
+
+
+CHANCE_PAIRS = Q(n_matched_curves=2, inlier_share=0.28, map_agreement=0.6)  # office, kidnapped
+NEW_AREA = Q(n_matched_curves=1, inlier_share=0.3, map_agreement=0.95)  # unmapped walls ahead
+
+
+def test_chance_pairs_in_a_contradicting_view_do_not_associate() -> None:
+    """After a kidnap a few wall pieces pair by chance; the beams still go through the map."""
+    assert does_not_associate(CHANCE_PAIRS)
+    assert run([GOOD] * 5 + [CHANCE_PAIRS] * CONFIRM_SCANS) == [5 + CONFIRM_SCANS - 1]
+    assert not does_not_associate(NEW_AREA)  # most points off the map, but the map in view agrees
+    assert run([GOOD] * 5 + [NEW_AREA] * 20) == []
