@@ -99,3 +99,20 @@ def test_merged_discards_repeats_and_adopts_nodes_inside_old_lsrs():
     new.abandon(np.array([0.0, 0.0]))
     pooled, _ = old.merged(new, T, discard_within=0.3)
     assert np.allclose(pooled.abandoned, [[T.x, T.y]])
+
+
+def test_path_goes_up_to_the_common_ancestor_then_down():
+    #        0
+    #       / \
+    #      1   3
+    #      |   |
+    #      2   4
+    tree = Tree()
+    for i, parent in enumerate([None, 0, 1, 0, 3]):
+        tree.add(Pose(float(i), 0.0, 0.0), _room_lsr(), parent)
+    assert tree.path(2, 4) == [1, 0, 3, 4]
+    assert tree.path(4, 2) == [3, 0, 1, 2]
+    assert tree.path(2, 0) == [1, 0]
+    assert tree.path(0, 2) == [1, 2]
+    assert tree.path(1, 2) == [2]
+    assert tree.path(3, 3) == []

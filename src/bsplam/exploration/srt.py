@@ -29,6 +29,10 @@ parameter, so the paper's bare loop can be run for comparison):
 - backtracking goes straight to the farthest ancestor whose LSR contains the robot, skipping
   ancestors with nothing left to explore (the segment is inside that ancestor's star-shaped
   LSR, so it is safe), and retraces edges backwards rather than turning around.
+
+After a kidnap merge (`adopt`), the paper goes on "in the leaf nodes of the new structure": the
+merged tree's nodes that still have a frontier are gone back to along the tree, nearest first,
+once the robot is back at the root, and only then does the exploration end.
 """
 
 from __future__ import annotations
@@ -457,6 +461,8 @@ class SRTExplorer:
         self._move: _Move | None = None
         self._look: _Look | None = None
         self._finished: Decision | None = None
+        self._route: list[int] = []  # nodes still to pass on the way to a RETURN move's goal
+        self._resume: set[int] = set()  # nodes of an adopted tree not yet gone back to
 
     # ------------------------------------------------------------------ public
     @property
@@ -475,14 +481,25 @@ class SRTExplorer:
         self._move = None
         self._look = None
         self._finished = None
+        self._route = []
+        self._resume = set()
 
     def adopt(self, tree: Tree, node_id: int, pose: Pose) -> None:
         """Continue on `tree` (e.g. a merged one) from node `node_id`: the robot first drives
-        straight to it, which is safe when its position lies in that node's LSR."""
+        straight to it, which is safe when its position lies in that node's LSR.
+
+        The paper: "the exploration will continue in the leaf nodes of the new structure". A
+        merged tree holds two depth-first searches cut short, the one the kidnap interrupted and
+        the one the merge ended, so it has open nodes off the branch back to the root. Each node
+        of `tree` is therefore gone back to once, nearest first, when the robot is back at the
+        root with nothing left to do there (`_plan`), if it still has a frontier (or a fallback
+        goal); the exploration ends when none has."""
         self.tree = tree
         self.current = node_id
         self._finished = None
         self._look = None
+        self._resume = set(range(len(tree))) - {node_id}
+        self._route = []
         self._start_move(MoveKind.RETURN, node_id, node_id, pose)
 
     def step(self, pose: Pose, scan: Scan, bumper: bool = False) -> Decision:
@@ -576,7 +593,8 @@ class SRTExplorer:
         self.current = move.goal_node
         agreement = scan_agreement(self.tree.node(move.goal_node), pose, scan, self.params)
         mismatch = agreement is not None and agreement < self.params.agreement_min
-        return _with(self._plan(pose), parent_unreachable=mismatch, arrival_agreement=agreement)
+        then = self._next_leg(pose) if self._route else self._plan(pose)
+        return _with(then, parent_unreachable=mismatch, arrival_agreement=agreement)
 
     def _blocked(self, move: _Move, cost: float, bumper: bool) -> bool:
         """No MOVE_TO progress (cost `cost` now) for `blocked_steps`, or the bumper held."""
@@ -600,12 +618,14 @@ class SRTExplorer:
         anchor = move.from_node if move.from_node is not None else move.goal_node
         assert anchor is not None
         self.tree = self.tree.rerooted(anchor)
+        self._route = []
         return _with(self._begin_node(pose, scan, anchor), parent_unreachable=True)
 
     def _plan(self, pose: Pose) -> Decision:
         """At node `current`: draw up to K candidates in F; else backtrack; at the root, done."""
         c = self.current
         assert c is not None
+        self._resume.discard(c)
         frontier = local_frontier(self.tree, c, self.params)
         if frontier:
             node = self.tree.node(c)
@@ -622,6 +642,10 @@ class SRTExplorer:
             return self._start_move(MoveKind.EXPLORE, None, c, pose, *fallback)
         target = self._backtrack_target(c, pose)
         if target is None:
+            resume = self._next_resume(pose)
+            if resume is not None:
+                self._route = self.tree.path(c, resume)
+                return self._next_leg(pose)
             self._move = None
             self._finished = Decision(0.0, 0.0, done=True)
             return self._finished
@@ -639,6 +663,26 @@ class SRTExplorer:
             for q, aim in toward_unseen(self.tree, c, p):
                 if self.tree.nearest(q)[1] >= p.min_node_distance:
                     yield q, aim
+
+    def _next_resume(self, pose: Pose) -> int | None:
+        """The nearest node of an adopted tree, not gone back to yet, with something left to do
+        (each is looked at once, and none is the node planned at); None when there is none."""
+        while self._resume:
+            ids = np.array(sorted(self._resume))
+            d = np.hypot(*(self.tree.positions[ids] - (pose.x, pose.y)).T)
+            n = int(ids[int(np.argmin(d))])
+            self._resume.discard(n)
+            if not self._idle(n):
+                return n
+        return None
+
+    def _next_leg(self, pose: Pose) -> Decision:
+        """RETURN to the farthest node of the route whose LSR holds the robot (a straight,
+        safe segment in a star-shaped LSR), else to the route's next node (a tree edge)."""
+        inside = set(self.tree.containing((pose.x, pose.y), margin=self.params.arrival_tol))
+        k = max((i for i, n in enumerate(self._route) if n in inside), default=0)
+        goal, self._route = self._route[k], self._route[k + 1 :]
+        return self._start_move(MoveKind.RETURN, goal, self.current, pose)
 
     def _idle(self, c: int) -> bool:
         """Nothing left to do at node c: no frontier and no fallback goal."""

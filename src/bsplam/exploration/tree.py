@@ -75,6 +75,16 @@ class Tree:
             p = self._nodes[p].parent
         return out
 
+    def path(self, a: int, b: int) -> list[int]:
+        """The nodes after `a` on the tree path from node `a` to node `b`: up to their lowest
+        common ancestor, then down to `b` (empty when a == b)."""
+        up = [a, *self.ancestors(a)]
+        down = [b, *self.ancestors(b)]
+        common = set(up) & set(down)
+        i = next(k for k, n in enumerate(up) if n in common)
+        j = down.index(up[i])
+        return up[1 : i + 1] + down[:j][::-1]
+
     def edges(self) -> np.ndarray:
         """(E, 4) map-frame segments parent → child (for drawing)."""
         e = [(*self._xy[n.parent], *self._xy[n.id]) for n in self._nodes if n.parent is not None]
