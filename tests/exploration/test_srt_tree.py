@@ -116,3 +116,20 @@ def test_path_goes_up_to_the_common_ancestor_then_down():
     assert tree.path(0, 2) == [1, 2]
     assert tree.path(1, 2) == [2]
     assert tree.path(3, 3) == []
+
+
+def test_merged_links_the_new_tree_where_the_maps_overlap_not_at_its_root():
+    old = _chain([Pose(0, 0, 0), Pose(2, 0, 0)])
+    T = Pose(-1.0, 2.0, 0.3)
+    inv = T.inverse()
+    # dropped far from the old tree (its root: 5 m away), back in old node 1's LSR two nodes later
+    new = _chain([inv.compose(Pose(x, 0.0, 0.0)) for x in (7.0, 5.5, 3.2)])
+    merged, id_map = old.merged(new, T, discard_within=0.3)
+    assert merged.node(id_map[2]).parent == 1  # the overlap: a segment inside old node 1's LSR
+    assert merged.node(id_map[1]).parent == id_map[2]  # the new tree re-rooted there
+    assert merged.node(id_map[0]).parent == id_map[1]
+    assert merged.root == 0 and len(merged) == 5
+    # no overlap at all: the new root hangs on the nearest node
+    far = _chain([inv.compose(Pose(x, 0.0, 0.0)) for x in (9.0, 7.0)])
+    apart, ids = old.merged(far, T, discard_within=0.3)
+    assert apart.node(ids[0]).parent == 1 and apart.node(ids[1]).parent == ids[0]

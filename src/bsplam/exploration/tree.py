@@ -218,35 +218,54 @@ class Tree:
         As the paper's merge: a node of `other` closer than `discard_within` [m] to a node of
         this tree is a repetition and is dropped (mapped to that node); a node inside the LSR of a
         node of this tree becomes that node's child (the nearest such owner); any other keeps its
-        own (mapped) parent, and a root of `other` that is neither becomes a child of the nearest
-        node. Abandoned unknowns are pooled. Returns the merged tree and the map from `other`'s
-        ids to merged ids.
+        own (mapped) parent. `other` is first re-rooted at its node nearest its root that is one
+        of these two (where the maps overlap): the link to the old tree is then a segment inside
+        an old LSR or a repeat, never a jump through unknown space from where the robot was
+        dropped. Only with no overlap at all does the root become a child of the nearest node.
+        Abandoned unknowns are pooled. Returns the merged tree and the map from `other`'s ids to
+        merged ids.
         """
         out = self.transformed(Pose(0.0, 0.0, 0.0))
         n_old = len(out)
         moved = other.transformed(T)
         out._abandoned = np.vstack([out._abandoned, moved._abandoned])
+        links = [out._link(n.pose, n_old, discard_within) for n in moved.nodes]
+        linked = [i for i in moved._bfs_order() if links[i] is not None]
+        root = moved.root
+        if linked and root is not None and links[root] is None:
+            moved = moved.rerooted(linked[0])
         id_map: dict[int, int] = {}
         for i in moved._bfs_order():
             n = moved.node(i)
-            xy = np.array([n.pose.x, n.pose.y])
-            if n_old:
-                d_old = np.hypot(*(out._xy[:n_old] - xy).T)
-                j, d = int(np.argmin(d_old)), float(d_old.min())
-                if d < discard_within:
-                    id_map[i] = j
-                    continue
-                owners = [o for o in out.containing(xy) if o < n_old]
-                if owners:
-                    parent = min(owners, key=lambda o: float(np.hypot(*(out._xy[o] - xy))))
-                elif n.parent is not None:
-                    parent = id_map[n.parent]
-                else:
-                    parent = j
+            link = links[i]
+            if link is not None and link[0]:  # a repeat
+                id_map[i] = link[1]
+                continue
+            if link is not None:
+                parent: int | None = link[1]
+            elif n.parent is not None:
+                parent = id_map[n.parent]
+            elif n_old:
+                parent = out.nearest((n.pose.x, n.pose.y))[0]
             else:
-                parent = None if n.parent is None else id_map[n.parent]
+                parent = None
             id_map[i] = out.add(n.pose, n.lsr, parent).id
         return out, id_map
+
+    def _link(self, pose: Pose, n_old: int, discard_within: float) -> tuple[bool, int] | None:
+        """How a node at `pose` joins the first `n_old` nodes: (True, j) repeats node j (nearer
+        than `discard_within` [m]), (False, j) lies in node j's LSR (the nearest such), else None."""
+        if n_old == 0:
+            return None
+        xy = np.array([pose.x, pose.y])
+        d = np.hypot(*(self._xy[:n_old] - xy).T)
+        j = int(np.argmin(d))
+        if d[j] < discard_within:
+            return True, j
+        owners = [o for o in self.containing(xy) if o < n_old]
+        if owners:
+            return False, min(owners, key=lambda o: float(d[o]))
+        return None
 
     def _bfs_order(self) -> list[int]:
         order, queue = [], [n.id for n in self._nodes if n.parent is None]
