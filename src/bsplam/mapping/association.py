@@ -188,21 +188,54 @@ class ObservedSamples(NamedTuple):
     @staticmethod
     def of(curve: Curve, spacing: float) -> ObservedSamples:
         s, pts, _ = sample_curve(curve, spacing)
-        d = np.gradient(pts, axis=0)
+        d = np.empty_like(pts)  # np.gradient's central differences, one-sided at the ends
+        d[1:-1] = 0.5 * (pts[2:] - pts[:-2])
+        d[0] = pts[1] - pts[0]
+        d[-1] = pts[-1] - pts[-2]
         d /= np.maximum(np.hypot(*d.T), 1e-12)[:, None]
         return ObservedSamples(curve, s, pts, d)
 
 
-def _longest_stretch(ok: np.ndarray) -> tuple[int, int] | None:
-    """First and last index of the longest stretch of `ok` samples, single-sample gaps bridged."""
-    idx = np.flatnonzero(ok)
-    if len(idx) == 0:
-        return None
-    cuts = np.flatnonzero(np.diff(idx) > 2)
-    starts = np.concatenate([[0], cuts + 1])
-    stops = np.concatenate([cuts, [len(idx) - 1]])
-    k = int(np.argmax(idx[stops] - idx[starts]))
-    return int(idx[starts[k]]), int(idx[stops[k]])
+@numba.njit(cache=True)
+def _overlap_core(obs_s, obs_t, dist, clamped, assigned, proj_t, gate, cos_max, min_overlap):  # noqa: ANN001,ANN202
+    """The overlap of `evaluate_overlap`: the longest stretch a..b of ok samples (assigned, within
+    the gate, a perpendicular foot, nearly parallel), single-sample gaps bridged; the ok mask inside
+    it, the sum of tangent dot products there, the overlap length on the observed curve. a = -1
+    when there is no stretch or it is too short (under `min_overlap`, fewer than 2 samples)."""
+    n = len(obs_s)
+    ok = np.zeros(n, dtype=np.bool_)
+    dot = np.empty(n)
+    for k in range(n):
+        dot[k] = obs_t[k, 0] * proj_t[k, 0] + obs_t[k, 1] * proj_t[k, 1]
+        ok[k] = assigned[k] and dist[k] < gate and not clamped[k] and abs(dot[k]) >= cos_max
+    best_a, best_b, best_len = -1, -1, -1
+    start = -1
+    prev = -10
+    for k in range(n):  # stretches of ok indices whose steps are at most 2
+        if not ok[k]:
+            continue
+        if start < 0 or k - prev > 2:
+            if start >= 0 and prev - start > best_len:
+                best_a, best_b, best_len = start, prev, prev - start
+            start = k
+        prev = k
+    if start >= 0 and prev - start > best_len:
+        best_a, best_b = start, prev
+    if best_a < 0:
+        return -1, -1, ok, 0.0, 0.0
+    a, b = best_a, best_b
+    count = 0
+    dsum = 0.0
+    for k in range(n):
+        if k < a or k > b:
+            ok[k] = False
+        elif ok[k]:
+            count += 1
+            dsum += dot[k]
+    length_obs = obs_s[b] - obs_s[a]
+    if length_obs < min(min_overlap, 0.5 * obs_s[n - 1]) or count < 2:
+        return -1, -1, ok, 0.0, 0.0
+    return a, b, ok, dsum, length_obs
 
 
 def evaluate_overlap(
@@ -219,18 +252,20 @@ def evaluate_overlap(
     `proj`: the observed samples projected on `target`; `assigned`: the samples for which `target`
     is the nearest map curve (a sample belongs to one wall only)."""
     p = params
-    cos_max = math.cos(p.max_angle)
-    dot = np.einsum("ij,ij->i", obs.tangents, proj.tangent)
-    ok = assigned & (proj.distance < p.gate_m) & ~proj.clamped & (np.abs(dot) >= cos_max)
-    stretch = _longest_stretch(ok)
-    if stretch is None:
+    a, b, ok, dot_sum, length_obs = _overlap_core(
+        obs.s,
+        obs.tangents,
+        proj.distance,
+        proj.clamped,
+        assigned,
+        proj.tangent,
+        p.gate_m,
+        math.cos(p.max_angle),
+        p.min_overlap_m,
+    )
+    if a < 0:
         return None
-    a, b = stretch
-    ok[:a] = False
-    ok[b + 1 :] = False
-    length_obs = float(obs.s[b] - obs.s[a])
-    if length_obs < min(p.min_overlap_m, 0.5 * float(obs.s[-1])) or np.count_nonzero(ok) < 2:
-        return None
+    length_obs = float(length_obs)
     d = proj.distance[ok]
     mean_d = float(np.mean(d))
     if mean_d > p.max_mean_distance_m:  # test 1
@@ -238,7 +273,7 @@ def evaluate_overlap(
     length_map = float(abs(proj.s[b] - proj.s[a]))
     if abs(length_obs - length_map) > p.length_tol_m + p.length_tol_rel * length_obs:  # test 2
         return None
-    rev = bool(np.sum(dot[ok]) < 0.0)
+    rev = bool(dot_sum < 0.0)
     pairs = _end_test(obs, proj, target, a, b, rev, p)  # test 3
     if pairs is None:
         return None
