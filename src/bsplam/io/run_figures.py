@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from matplotlib.figure import Figure
+from matplotlib.patches import ConnectionPatch
 
 from bsplam.io.figures import (
     add_scale_bar,
@@ -122,6 +123,11 @@ def write_kidnap_figure(path: Path, r: RunResult) -> Path:
                 for i, (x, y) in enumerate(pts):  # the same number marks a correspondence
                     ax.annotate(str(i), (x, y), xytext=(3, 3), textcoords="offset points",
                                 fontsize=7, color="tab:red")  # fmt: skip
+            for a, b in zip(lm_old, lm_new):  # each old landmark joined to its match in the new map
+                fig.add_artist(ConnectionPatch(
+                    a, b, "data", "data", axesA=old_ax, axesB=new_ax, color="tab:red", lw=0.6,
+                    alpha=0.5,
+                ))  # fmt: skip
         draw_walls(merged_ax, walls)
         draw_curves(merged_ax, snap["merged_curves"], label="merged map")
         moved = [c.transformed(snap["transform"]) for c in snap["new_curves"]]
