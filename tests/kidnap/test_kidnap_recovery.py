@@ -9,6 +9,7 @@ from kidnap_helpers import fit_curve, polyline_points, tree_through, world_curve
 
 from bsplam.geometry.se2 import Pose
 from bsplam.io.worldfile import load_world
+from bsplam.kidnap.matching import Candidate
 from bsplam.kidnap.recovery import OldMap, RecoveryStatus, zone_signature
 
 WORLD = load_world("twin-wings")
@@ -83,3 +84,21 @@ def test_zone_signature_takes_the_nearest_landmarks_in_reach() -> None:
     sig = zone_signature(P, np.array([0.2, 0.2]))
     assert sig is not None and sig.n == 3
     assert zone_signature(P[:2], np.array([0.0, 0.0])) is None
+
+
+def _candidate(old: OldMap, lo, hi) -> Candidate:
+    """A match whose old landmarks are those of `old` inside the box lo-hi."""
+    L = old.landmarks
+    S = L[np.all((lo <= L) & (hi >= L), axis=1)]
+    return Candidate(Pose.identity(), S, S, 0.0, 1.0, (0,), True)
+
+
+def test_a_room_with_a_rigid_copy_elsewhere_has_a_twin() -> None:
+    """Room R2 and the same room turned by 90° 20 m away: a match in either is a look-alike."""
+    room = _region((7.9, -0.1), (14.1, 8.1))
+    copy = Pose(40.0, 0.0, math.pi / 2)
+    old = OldMap(room + [c.transformed(copy) for c in room], tree_through(WORLD, [(11.0, 4.5)]))
+    cand = _candidate(old, (7.9, -0.1), (14.1, 8.1))
+    assert len(cand.stored) >= 4
+    assert old.has_twin(cand)
+    assert not OLD_WEST.has_twin(_candidate(OLD_WEST, (7.9, -0.1), (14.1, 8.1)))

@@ -6,7 +6,8 @@ curves, tree, landmarks and the zone signatures (one per old SRT node: the landm
 laser's reach of it). While the new map grows, `OldMap.relocalize` is asked at each new node: the
 zones of the new nodes are matched against the stored ones (`SignatureStore.match`), every distinct
 transform found is checked on the curves (`merge.final_check`), and only a single confirmed one is
-a recovery. With no zone signature stored (nothing distinctive seen before the kidnap) the old
+a recovery, unless the matched old landmarks also match elsewhere in the old map (a look-alike
+place: `has_twin`). With no zone signature stored (nothing distinctive seen before the kidnap) the old
 map cannot be found again: the paper then discards it (`OldMap.resolvable` is False).
 """
 
@@ -24,6 +25,7 @@ from bsplam.geometry.curve import Curve
 from bsplam.geometry.se2 import Pose
 from bsplam.kidnap.landmarks import extract_landmarks, landmark_positions
 from bsplam.kidnap.matching import (
+    DISTINCT_M,
     LANDMARK_SIGMA_M,
     Candidate,
     MatchStatus,
@@ -96,11 +98,66 @@ class OldMap:
             if sig is not None:
                 self.store.add(sig, node.id)
         self.view = CurveView(self.curves)
+        self._landmark_tree = cKDTree(self.landmarks) if len(self.landmarks) else None
+        self._pairs: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # for `has_twin`
 
     @property
     def resolvable(self) -> bool:
         """False when nothing distinctive was stored: the paper discards such an old map."""
         return len(self.store) > 0
+
+    def has_twin(self, cand: Candidate) -> bool:
+        """True when all but one (at least 3) of the old landmarks of a match also fit other old
+        landmarks under another rigid motion: a look-alike place, where the new map may be
+        at either (twin-wings: a square room's mirror image is also the room turned by 90°; its
+        pillar was mapped 0.3 m off there, so the new map matched only the wrong room, and the
+        merge went 12 m wrong). A safety check: a false twin only delays the merge."""
+        S = cand.stored
+        if len(S) < MIN_LANDMARKS or len(self.landmarks) < MIN_LANDMARKS:
+            return False
+        need = max(MIN_LANDMARKS, len(S) - 1)
+        L, eps, r = self.landmarks, self.tol.distance_eps, self.tol.verify_radius
+        if self._pairs is None:  # every old landmark pair, sorted by length (built once)
+            i, j = np.triu_indices(len(L), 1)
+            d = np.hypot(*(L[j] - L[i]).T)
+            order = np.argsort(d)
+            self._pairs = (d[order], i[order], j[order])
+        d_old, i_old, j_old = self._pairs
+        a, b = np.triu_indices(len(S), 1)
+        d_s = np.hypot(*(S[b] - S[a]).T)
+        lo, hi = np.searchsorted(d_old, d_s - eps), np.searchsorted(d_old, d_s + eps)
+        sa = np.repeat(a, hi - lo)
+        sb = np.repeat(b, hi - lo)
+        k = np.concatenate([np.arange(x, y) for x, y in zip(lo, hi)]).astype(np.intp)
+        if not len(k):
+            return False
+        # both ways round: old pair (p, q) as (S_a, S_b) and as (S_b, S_a)
+        p = np.concatenate([i_old[k], j_old[k]])
+        q = np.concatenate([j_old[k], i_old[k]])
+        sa, sb = np.concatenate([sa, sa]), np.concatenate([sb, sb])
+        vs, vo = S[sb] - S[sa], L[q] - L[p]
+        th = np.arctan2(vo[:, 1], vo[:, 0]) - np.arctan2(vs[:, 1], vs[:, 0])
+        c, s_ = np.cos(th), np.sin(th)
+        t = L[p] - np.column_stack([c * S[sa, 0] - s_ * S[sa, 1], s_ * S[sa, 0] + c * S[sa, 1]])
+        moved = (
+            np.stack(
+                [
+                    c[:, None] * S[:, 0] - s_[:, None] * S[:, 1],
+                    s_[:, None] * S[:, 0] + c[:, None] * S[:, 1],
+                ],
+                -1,
+            )
+            + t[:, None]
+        )
+        elsewhere = np.hypot(*(moved - S).transpose(2, 0, 1)).max(axis=1) > DISTINCT_M
+        moved = moved[elsewhere]
+        if not len(moved):
+            return False
+        flat = moved.reshape(-1, 2)
+        hit = self._landmark_tree.query(flat)[0] <= r
+        hit &= cKDTree(S).query(flat)[0] > r  # on landmarks of the match itself: a symmetric
+        # landmark set at one place (a square room's corners), which the curves tell apart
+        return bool(np.any(np.count_nonzero(hit.reshape(len(moved), -1), axis=1) >= need))
 
     def relocalize(
         self, new_curves: Sequence[Curve], centers: np.ndarray, new_tree: Tree | None = None
@@ -138,7 +195,7 @@ class OldMap:
                 confirmed.append((c, fit))
         if not confirmed:
             return Relocalization(RecoveryStatus.UNCONFIRMED, candidates=tried)
-        if len(confirmed) > 1:
+        if len(confirmed) > 1 or self.has_twin(confirmed[0][0]):
             return Relocalization(RecoveryStatus.AMBIGUOUS, candidates=tried)
         cand, fit = confirmed[0]
         return Relocalization(RecoveryStatus.RECOVERED, fit.transform, fit, cand, tried)
