@@ -46,9 +46,6 @@ SUBSET_SIZE = 4  # landmarks per sub-set code: 6 distances (3 would match by cha
 SUBSET_MAX_LANDMARKS = 9  # sub-sets of a stored zone's 9 most central landmarks: C(9,4) = 126
 SUBSET_NEAREST = 8  # stored codes looked at per found sub-set code (nearest first, within ε_d)
 SUBSET_QUERY_MAX = 10  # sub-sets of the 10 most central found landmarks: C(10,4) = 210 lookups
-SUBSET_HITS = SUBSET_NEAREST * math.comb(SUBSET_QUERY_MAX, SUBSET_SIZE)  # stored codes looked at
-# per query: a zone of few landmarks has few sub-sets, each then looks further (a 4-landmark zone
-# against 10 000 stored ones had its true code beyond its 8 nearest: chance codes crowd it out)
 VOTE_BIN_M = 0.2  # [m] sub-set hypotheses within a bin of this size (and `VOTE_BIN_RAD`) agree
 VOTE_BIN_RAD = 0.1  # [rad]
 MAX_VERIFIED = 8  # at most this many voted transforms are verified per query (best voted first)
@@ -370,15 +367,17 @@ class SignatureStore:
         qkeys, qpairs = _subset_codes(found.positions, qsets)
         # the nearest stored codes only: a query's true match is among its nearest in code space,
         # and bounding the hits keeps the cost flat as the store grows
-        k = min(max(SUBSET_NEAREST, SUBSET_HITS // len(qsets)), len(self._sets))
-        dist, nn = self._set_tree.query(qkeys, k=k, p=np.inf, distance_upper_bound=tol.distance_eps)
-        dist, nn = dist.reshape(len(qsets), -1), nn.reshape(len(qsets), -1)
+        dist, nn = self._set_tree.query(
+            qkeys, k=SUBSET_NEAREST, p=np.inf, distance_upper_bound=tol.distance_eps
+        )
         qi, kth = np.nonzero(np.isfinite(dist))
         if not len(qi):
             return []
         si = nn[qi, kth]
         corr = _vote_correspondences(self._set_pairs[si], qpairs[qi], SUBSET_SIZE)
-        failed = np.flatnonzero(corr[:, 0] < 0)  # distances within the noise swapped order
+        failed = np.flatnonzero(corr[:, 0] < 0)
+        close = np.min(np.diff(qkeys[qi[failed]], axis=1), axis=1) <= 2.0 * tol.distance_eps
+        failed = failed[close]  # two distances within the noise of each other may have swapped
         if len(failed):
             corr[failed] = _closest_pairing(
                 self._landmarks[self._sets[si[failed]]],
