@@ -51,6 +51,9 @@ UNION_MAX_RMS_M = 3.0 * UNION_SIGMA_M  # [m] a union missing its samples by more
 END_SIGMA_FRACTION = 0.2  # a real end sample weighs 5× more: corners and wall ends stay put
 EXTEND_MAX_TURN = math.radians(30.0)  # [rad] past a map curve's end, an observation extends it
 # while its direction stays this close to the curve's end direction (a corner turns ≥ 40°)
+END_OVERRULE_M = 0.3  # [m] a curve running on straight (within EXTEND_MAX_TURN) this far past the
+# other's real end shows that end false (a wall end seen past a grazing, distant view): it extends
+# the union there; a shorter run past it is the rounding of a corner or noise and is cut back
 
 
 @dataclass(frozen=True)
@@ -320,13 +323,15 @@ def union_fit(
     keep_o = _extension(other, inside, base)
     keep_b = np.ones(len(base.s), dtype=bool)
     a, b = base.curve, other.curve
-    if b.start_is_end:
+    if b.start_is_end and not _runs_on(base, base.s < pos[0] - tol, -other.tangents[0]):
         keep_b &= base.s >= pos[0] - tol
-    if b.end_is_end:
+    if b.end_is_end and not _runs_on(base, base.s > pos[-1] + tol, other.tangents[-1]):
         keep_b &= base.s <= pos[-1] + tol
-    if a.start_is_end:
+    if a.start_is_end and not _runs_on(other, keep_o & (pos < -tol), -base.tangents[0], pos):
         keep_o &= pos >= -tol
-    if a.end_is_end:
+    if a.end_is_end and not _runs_on(
+        other, keep_o & (pos > base.s[-1] + tol), base.tangents[-1], pos
+    ):
         keep_o &= pos <= base.s[-1] + tol
     u = np.concatenate([base.s[keep_b], pos[keep_o]])
     pts = np.concatenate([base.points[keep_b], other.points[keep_o]])
@@ -371,6 +376,20 @@ def _extension(other: CurveSamples, inside: np.ndarray, base: CurveSamples) -> n
     if np.any(after):
         keep[idx[-1] + 1 + int(np.flatnonzero(after)[0]) :] = False
     return keep
+
+
+def _runs_on(
+    c: CurveSamples, beyond: np.ndarray, outward: np.ndarray, pos: np.ndarray | None = None
+) -> bool:
+    """True when curve c's samples `beyond` the other curve's real end run on straight past it
+    (every one within `EXTEND_MAX_TURN` of the end's direction `outward`, either orientation of c)
+    for more than `END_OVERRULE_M` (`pos`: their positions along the base, default c's own s)."""
+    if np.count_nonzero(beyond) < 2:
+        return False
+    u = (c.s if pos is None else pos)[beyond]
+    if float(u.max() - u.min()) <= END_OVERRULE_M:
+        return False
+    return bool(np.all(np.abs(c.tangents[beyond] @ outward) >= math.cos(EXTEND_MAX_TURN)))
 
 
 def _order_along(
