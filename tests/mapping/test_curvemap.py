@@ -91,6 +91,30 @@ def test_an_observation_bridging_two_pieces_merges_them() -> None:
     assert np.abs(wall.sample(0.05)[:, 1]).max() < 1e-3
 
 
+def test_a_false_real_end_is_overruled_by_a_wall_seen_running_on() -> None:
+    # a distant view flagged x = 2 a wall end; the wall is seen running on straight to x = 4
+    for first, then in (
+        (_line(0.0, 2.0, real=(True, True)), _line(1.0, 4.0)),
+        (_line(1.0, 4.0), _line(0.0, 2.0, real=(True, True))),
+    ):
+        cmap = CurveMap()
+        cmap.integrate([first])
+        cmap.integrate([then])
+        (wall,) = cmap.curves
+        ends = wall.endpoints[np.argsort(wall.endpoints[:, 0])]
+        np.testing.assert_allclose(ends, [[0.0, 0.0], [4.0, 0.0]], atol=0.01)
+        assert wall.endpoints[0, 0] < 0.5 and wall.start_is_end and not wall.end_is_end
+
+
+def test_a_real_end_cuts_back_a_short_overshoot() -> None:
+    # a closer view ends the wall at x = 2.0; the map's 0.2 m past it is rounding, not wall
+    cmap = CurveMap()
+    cmap.integrate([_line(0.0, 2.2)])
+    cmap.integrate([_line(0.5, 2.0, real=(False, True))])
+    (wall,) = cmap.curves
+    assert abs(wall.endpoints[:, 0].max() - 2.0) <= 0.11 and wall.end_is_end  # end_merge_tol_m
+
+
 def test_a_doorway_gap_keeps_two_curves() -> None:
     cmap = CurveMap()
     cmap.integrate([_line(0.0, 2.0, real=(False, True)), _line(2.9, 5.0, real=(True, False))])
