@@ -144,7 +144,7 @@ def point_normals(P):  # noqa: ANN001,ANN201
     out = np.zeros((n, 2))
     for k in range(n):
         r = math.hypot(P[k, 0], P[k, 1])
-        gap = NORMAL_GAP[0] + NORMAL_GAP[1] * r
+        gap2 = (NORMAL_GAP[0] + NORMAL_GAP[1] * r) ** 2
         a = k
         b = k
         for side in range(2):
@@ -154,10 +154,10 @@ def point_normals(P):  # noqa: ANN001,ANN201
                 nj = j + step
                 if nj < 0 or nj >= n:
                     break
-                if math.hypot(P[nj, 0] - P[j, 0], P[nj, 1] - P[j, 1]) > gap:
+                if (P[nj, 0] - P[j, 0]) ** 2 + (P[nj, 1] - P[j, 1]) ** 2 > gap2:
                     break
                 j = nj
-                if math.hypot(P[j, 0] - P[k, 0], P[j, 1] - P[k, 1]) >= NORMAL_HALF_CHORD:
+                if (P[j, 0] - P[k, 0]) ** 2 + (P[j, 1] - P[k, 1]) ** 2 >= NORMAL_HALF_CHORD**2:
                     break
             if side == 0:
                 a = j
