@@ -174,3 +174,11 @@ def test_chance_pairs_in_a_contradicting_view_do_not_associate() -> None:
     assert run([GOOD] * 5 + [CHANCE_PAIRS] * CONFIRM_SCANS) == [5 + CONFIRM_SCANS - 1]
     assert not does_not_associate(NEW_AREA)  # most points off the map, but the map in view agrees
     assert run([GOOD] * 5 + [NEW_AREA] * 20) == []
+
+
+def test_a_rejected_fit_in_an_agreeing_view_is_no_kidnap() -> None:
+    """The correction refused, half the points off the map, but the beams confirm the map in view
+    (a full twin-wings run without a kidnap declared one here)."""
+    refused = Q(corrected=False, n_matched_curves=2, inlier_share=0.49, map_agreement=0.97)
+    assert not does_not_associate(refused)
+    assert run([GOOD] * 5 + [refused] * 10) == []

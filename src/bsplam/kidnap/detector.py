@@ -77,7 +77,9 @@ def does_not_associate(q: QualityLike) -> bool:
         return not q.map_agreement >= AGREEING_VIEW  # NaN (nothing tested): no say
     if q.inlier_share < LOST_MAX_INLIERS and q.map_agreement < LOST_MAX_AGREEMENT:
         return True  # the few pairs are chance ones: the beams go through the map (NaN: no say)
-    return not q.corrected and q.inlier_share < REJECTED_MAX_INLIERS
+    rejected = not q.corrected and q.inlier_share < REJECTED_MAX_INLIERS
+    return rejected and not q.map_agreement >= AGREEING_VIEW  # a rejection in an agreeing view:
+    # the fit failed, not the place (twin-wings seed 2: 0.49 of the points, 0.96-0.98 agreement)
 
 
 def tracks(q: QualityLike) -> bool:
