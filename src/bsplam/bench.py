@@ -26,6 +26,7 @@ BENCHMARKS: dict[str, str] = {
     "relocalize": "bsplam.bench:bench_relocalize",
     "amcl": "bsplam.bench:bench_amcl",
     "run": "bsplam.pipeline.bench_run:bench_run",
+    "replay_memory": "bsplam.pipeline.bench_run:bench_replay_memory",
     "sweep": "bsplam.bench:bench_sweep",
 }
 
@@ -292,13 +293,13 @@ def bench_sweep(opts: BenchOptions) -> dict:
     import tempfile
     from pathlib import Path
 
+    from bsplam.pipeline.interrupts import sigint_ignored
     from bsplam.pipeline.sweep import (
         DASK_EXTRA,
         dask_available,
         local_cluster_options,
         make_tasks,
         run_sweep,
-        sigint_ignored,
     )
 
     if not dask_available():
