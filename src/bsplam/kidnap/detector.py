@@ -43,8 +43,9 @@ SINGLE_CURVE_MAX_INLIERS = 0.25  # one observed curve that does not pair is weak
 AGREEING_VIEW = 0.8  # ... unless the beams confirm ≥ 80 % of the map in view (a young map's short
 # curves pair badly; after kidnaps the share was 0.0-0.55, in such false alarms 0.91-1.0)
 LOST_MAX_INLIERS = 0.4  # a corrected scan whose curves paired, but only by chance: < 40 % of the
-LOST_MAX_AGREEMENT = 0.7  # points on the map and < 70 % of the map in view confirmed (office after
-# a kidnap: 1-3 chance pairs, 0.23-0.32 of the points, 0.55-0.66 agreement; tracking ≥ 0.6 / ≥ 0.9)
+# points on the map and the map in view not confirmed (< AGREEING_VIEW) (office after a kidnap: 1-3
+# chance pairs, 0.23-0.34 of the points, 0.55-0.78 agreement; no run of 3 such scans right after
+# tracking in 21 000 logged steps of office, curves, twin-wings and lirmm without a kidnap)
 REJECTED_MAX_INLIERS = 0.5  # a rejected correction with < 50 % of the points on the map: a kidnap
 # (a rejection with most points on the map is the map disagreeing in part: 0.72-0.99 measured)
 JUMP_RAD = 0.25  # [rad] one-step heading correction that is a kidnap: 0.31-0.83 measured when the
@@ -75,7 +76,7 @@ def does_not_associate(q: QualityLike) -> bool:
     limit = UNMATCHED_MAX_INLIERS if q.n_observed_curves > 1 else SINGLE_CURVE_MAX_INLIERS
     if q.n_matched_curves == 0 and q.inlier_share < limit:
         return not q.map_agreement >= AGREEING_VIEW  # NaN (nothing tested): no say
-    if q.inlier_share < LOST_MAX_INLIERS and q.map_agreement < LOST_MAX_AGREEMENT:
+    if q.inlier_share < LOST_MAX_INLIERS and q.map_agreement < AGREEING_VIEW:
         return True  # the few pairs are chance ones: the beams go through the map (NaN: no say)
     rejected = not q.corrected and q.inlier_share < REJECTED_MAX_INLIERS
     return rejected and not q.map_agreement >= AGREEING_VIEW  # a rejection in an agreeing view:
