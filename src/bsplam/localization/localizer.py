@@ -27,6 +27,7 @@ from bsplam.geometry.curve import Curve
 from bsplam.geometry.se2 import Pose
 from bsplam.localization.curve_index import CurveIndex
 from bsplam.localization.refine import (
+    DEGENERATE_RATIO,
     END_WEIGHT,
     ROTATION_SCALE,
     Refinement,
@@ -153,7 +154,9 @@ class LocalizationResult(NamedTuple):
 class LocalizerParams:
     """Tunables of the correction; defaults are the module constants."""
 
-    refine: RefineParams = field(default_factory=RefineParams)
+    refine: RefineParams = field(
+        default_factory=lambda: RefineParams(degenerate_ratio=DEGENERATE_RATIO)
+    )
     coarse_iterations: int = COARSE_ITERATIONS
     min_agreement: float = MIN_AGREEMENT
 
@@ -230,6 +233,7 @@ def graph_correction(
     curve_map: CurveMap,
     iterations: int,
     threshold: float,
+    ratio: float = 0.0,
 ) -> tuple[Pose, int, tuple[np.ndarray, np.ndarray]]:
     """The paper's correction: the observed curves, in the map frame at the pose, are associated
     with the map curves (`CurveMap.associate`: overlap, lengths, end points); eq. 3 then eq. 4-5
@@ -238,7 +242,7 @@ def graph_correction(
 
     Closest-point pairs carry no information along a wall, and eq. 4-5 can slide the pose along
     one anywhere: each correction is kept only along the directions the pairs observe (eigenvalue
-    of their information ≥ `threshold`, as in the refinement). Returns the pose, how many observed
+    of their information ≥ `threshold` and ≥ `ratio` × the largest, as in the refinement). Returns the pose, how many observed
     curves matched, and the associated real ends as anchors for the refinement (observed ends in
     the robot frame, map ends), all from the last association."""
     pose = predicted
@@ -263,7 +267,7 @@ def graph_correction(
         ):
             break
         T = align_graphs(ref, cur)  # ref ≈ T(cur): eq. 3 (e_θ*), eq. 4-5 (e_x*, e_y*)
-        _, V, obs = eigen_analysis(pairs.information(pose), threshold)
+        _, V, obs = eigen_analysis(pairs.information(pose), threshold, ratio)
         moved = project_onto_observable(pose, T.compose(pose), V, obs)
         step = pose.between(moved)
         pose = moved
@@ -335,7 +339,12 @@ def correct(
             predicted, predicted, FitQuality(LocalizationStatus.NO_SCAN, n_valid, len(observed))
         )
     start, matched, anchors = graph_correction(
-        predicted, observed, curve_map, p.coarse_iterations, p.refine.degenerate_eigenvalue
+        predicted,
+        observed,
+        curve_map,
+        p.coarse_iterations,
+        p.refine.degenerate_eigenvalue,
+        p.refine.degenerate_ratio,
     )
     normals = point_normals(points)
     ref = refine(points, start, predicted, view.dense, p.refine, anchors, normals)

@@ -39,6 +39,13 @@ ROBUST_MIN = 0.02  # [m] Cauchy scale floor: twice the laser's 1 cm range noise
 ROTATION_SCALE = 1.0  # [m] length that turns rotation into distance for the eigen-analysis
 DEGENERATE_EIGENVALUE = 5.0  # [equivalent points] a direction seen by fewer points is unobservable:
 # five well-placed points pin a direction to σ/√5 ≈ 5 mm; fewer is curve-fitting wobble, not structure
+DEGENERATE_RATIO = 0.02  # pose tracking (`LocalizerParams`): a direction with less than 2 % of
+# the best-observed direction's information is unobservable too. There the fit follows the map
+# curves' shape errors (a 5 cm wiggle in a mapped arc gave a ring corridor's rotation about its
+# centre ~5 equivalent points among ~500 across it, and each pose "corrected" along it was mapped
+# there again: the estimate walked metres round the curves world's apse), not the structure, and
+# the prediction (one step of odometry, millimetres) is the better guess; a door jamb's or wall
+# end's few points stay above it. 0 by default: a map-to-map fit (kidnap merge) has no such prior.
 CONVERGED_STEP = 1e-6  # [m | rad] stop when a round at the tightest gate moves less than this
 SETTLED_STEP = 1e-3  # [m | rad] a wider round that moves less than this jumps to the tightest gate:
 # the pairs cannot change much any more, and a converged wide-gate fit is not the tight one
@@ -91,6 +98,7 @@ class RefineParams:
     gates: tuple[float, ...] = GATES
     inner_steps: int = INNER_STEPS
     degenerate_eigenvalue: float = DEGENERATE_EIGENVALUE
+    degenerate_ratio: float = 0.0  # DEGENERATE_RATIO for tracking
 
 
 @numba.njit(cache=True)
@@ -204,13 +212,15 @@ def _add_anchors(A, B, x, c, weight, H, g):  # noqa: ANN001,ANN202
 
 
 @numba.njit(cache=True)
-def _observable_step(H, g, threshold, scale):  # noqa: ANN001,ANN202
-    """The Gauss–Newton step −H⁺g restricted to the eigen-directions with eigenvalue ≥ threshold."""
+def _observable_step(H, g, threshold, ratio, scale):  # noqa: ANN001,ANN202
+    """The Gauss–Newton step −H⁺g restricted to the eigen-directions with eigenvalue ≥ threshold
+    and ≥ ratio × the largest."""
     Hs = np.empty((3, 3))
     for a in range(3):
         for b in range(3):
             Hs[a, b] = H[a, b] / (scale[a] * scale[b])
     lam, V = np.linalg.eigh(Hs)
+    threshold = max(threshold, ratio * lam[2])
     step = np.zeros(3)
     for e in range(3):
         if lam[e] >= threshold:
@@ -241,6 +251,7 @@ def _refine_loop(
     gates,
     inner,
     threshold,
+    ratio,
     scale,
 ):  # noqa: ANN001,ANN202
     """Rounds of (pair each point with its nearest sample within the gate whose normal agrees with
@@ -277,7 +288,7 @@ def _refine_loop(
         for _ in range(inner):
             H, g, _, _ = _normal_equations(P, x, pts, nrm, pair, c)
             _add_anchors(A, B, x, c, aw, H, g)
-            dx = _observable_step(H, g, threshold, scale)
+            dx = _observable_step(H, g, threshold, ratio, scale)
             x += dx
             moved = max(moved, np.max(np.abs(dx)))
         if i == last:
@@ -291,10 +302,13 @@ def _refine_loop(
     return x, H, used, sr2, n_in
 
 
-def eigen_analysis(H: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eigenvalues (ascending), eigenvectors (columns) of H in scaled coordinates, observable flags."""
+def eigen_analysis(
+    H: np.ndarray, threshold: float, ratio: float = 0.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eigenvalues (ascending), eigenvectors (columns) of H in scaled coordinates, observable flags
+    (eigenvalue ≥ threshold and ≥ ratio × the largest)."""
     lam, V = np.linalg.eigh(H / np.outer(_SCALE, _SCALE))
-    return lam, V, lam >= threshold
+    return lam, V, lam >= max(threshold, ratio * lam[-1])
 
 
 def project_onto_observable(
@@ -359,6 +373,7 @@ def refine(
             np.asarray(p.gates, float),
             p.inner_steps,
             p.degenerate_eigenvalue,
+            p.degenerate_ratio,
             _SCALE,
         )
         if used < MIN_USED_POINTS:
@@ -368,6 +383,6 @@ def refine(
             and abs(x[2] - x0[2]) < REPASS_MOVE[1]
         ):
             break
-    lam, V, obs = eigen_analysis(H, p.degenerate_eigenvalue)
+    lam, V, obs = eigen_analysis(H, p.degenerate_eigenvalue, p.degenerate_ratio)
     pose = project_onto_observable(prior, Pose.from_array(x), V, obs)
     return Refinement(pose, used, n_in, math.sqrt(sr2 / used), H, lam, V, obs)
