@@ -1,8 +1,11 @@
 """SIGINT / SIGTERM handling shared by `run`, `replay` and `sweep`.
 
-The rule: while a command computes, both signals raise `KeyboardInterrupt` (`sigterm_as_interrupt`),
-which the step loops catch to stop with what was done; while it writes or assembles its results,
-both wait (`deferred_interrupts`) so that no output set is cut short. Signal handlers can only be
+The rule: in the step loops of `run` and `replay` both signals are recorded
+(`deferred_interrupts`) and the loop stops between two steps with what was done: a
+`KeyboardInterrupt` raised inside compiled (numba) code would surface as a `SystemError` and lose
+the run. While results are assembled and written they wait the same way, so that no output set
+is cut short. Outside those (set-up, the sweep's parent waiting on its workers) both raise
+`KeyboardInterrupt` (`sigterm_as_interrupt`). Signal handlers can only be
 installed from the main thread; elsewhere (a worker thread) the helpers do nothing.
 """
 

@@ -41,7 +41,7 @@ from bsplam.mapping.curvemap import CurveMap
 from bsplam.mapping.fitting import extract_curves
 from bsplam.mapping.occupancy import RESOLUTION, OccupancyGrid, OccupancyGridBuilder
 from bsplam.metrics import RelationErrors, relation_errors
-from bsplam.pipeline.interrupts import deferred_interrupts, sigterm_as_interrupt
+from bsplam.pipeline.interrupts import deferred_interrupts
 
 ProgressCallback = Callable[[int, int], None]  # (scans done, expected total)
 # A scan's curves join the curve map once the robot moved this far from the last keyframe: dense
@@ -205,19 +205,21 @@ def replay(
     scan_ms: list[float] = []
     interrupted = False
     t_start = time.perf_counter()
-    with sigterm_as_interrupt():
-        try:
-            total = log.count_laser_lines() if progress else 0
-            if options.max_scans is not None:
-                total = min(total, options.max_scans)
-            for k, rec in enumerate(islice(log, options.max_scans)):
-                t0 = time.perf_counter()
-                system.step(rec)
-                scan_ms.append(1e3 * (time.perf_counter() - t0))
-                if progress:
-                    progress(k + 1, total)
-        except KeyboardInterrupt:
-            interrupted = True
+    # a signal is recorded and the loop stops between scans (raised inside compiled code it
+    # would become a SystemError)
+    with deferred_interrupts() as stop:
+        total = log.count_laser_lines() if progress else 0
+        if options.max_scans is not None:
+            total = min(total, options.max_scans)
+        for k, rec in enumerate(islice(log, options.max_scans)):
+            if stop:
+                break
+            t0 = time.perf_counter()
+            system.step(rec)
+            scan_ms.append(1e3 * (time.perf_counter() - t0))
+            if progress:
+                progress(k + 1, total)
+        interrupted = bool(stop)
     if not system.times:
         raise KeyboardInterrupt  # stopped before the first scan: nothing to write
     with deferred_interrupts() as came:  # a signal now would lose every scan done

@@ -361,8 +361,13 @@ class SplamRun:
         t_run = time.perf_counter()
         interrupted = False
         parent_unreachable = False
-        try:
+        # a signal is recorded and the loop stops between steps: raised inside compiled code
+        # (numba) a KeyboardInterrupt becomes a SystemError and loses the run
+        with deferred_interrupts() as stop:
             for step in range(self.options.max_steps):
+                if stop:
+                    interrupted = True
+                    break
                 t0 = time.perf_counter()
                 self.step = step
                 self._apply_kidnap(step)
@@ -389,8 +394,7 @@ class SplamRun:
                 step_ms.append(1e3 * (time.perf_counter() - t0))
                 if progress:
                     progress(step + 1, self.options.max_steps)
-        except KeyboardInterrupt:
-            interrupted = True
+            interrupted |= bool(stop)
         with deferred_interrupts() as came:  # a signal now would lose every step done
             result = self._result(gt, est, odom, step_ms, time.perf_counter() - t_run, interrupted)
         result.interrupted |= bool(came)
