@@ -10,12 +10,12 @@ WORLD = Path(__file__).parents[1] / "data" / "worlds" / "two_rooms.yaml"
 
 
 def test_after_a_merge_the_run_explores_on_and_ends_complete(tmp_path: Path) -> None:
-    # carried after 15 s (the first room half seen) back toward the start, facing the wall
-    o = execute_run(str(WORLD), seed=2, kidnaps=("150:2.0,2.0,1.5707963",), out_dir=tmp_path)
+    # carried after 18 s (the first room partly seen) back toward the start, facing the wall
+    o = execute_run(str(WORLD), seed=2, kidnaps=("180:2.0,2.0,1.5707963",), out_dir=tmp_path)
     m = o.metrics
     (k,) = m["kidnaps"]
     assert k["detected_step"] is not None and k["recovered_step"] is not None
     assert m["exploration_complete"] is True
-    # the unkidnapped run (seed 2) covers 1.00; stopping at the merged tree's root gave 0.67
+    # the unkidnapped run (seed 2) covers 1.00; stopping at the merged tree's root gave 0.84
     assert m["coverage"] >= 0.95
     assert m["collisions"] == 0
