@@ -217,8 +217,9 @@ def test_cli_interrupted_exits_130_with_complete_outputs(tmp_path, monkeypatch, 
     code, out, _ = _cli(monkeypatch, capsys, tmp_path, "replay", str(MIT), "--out", "o")
     assert code == 130
     m = json.loads((tmp_path / "o" / "metrics.json").read_text())
-    assert m["interrupted"] is True and m["scans_used"] == 5
-    assert len(read_tum(tmp_path / "o" / "trajectory_est.tum")[1]) == 5
+    # the scan in progress when the signal came is finished, then the loop stops
+    assert m["interrupted"] is True and m["scans_used"] == 6
+    assert len(read_tum(tmp_path / "o" / "trajectory_est.tum")[1]) == 6
     assert not [p for p in (tmp_path / "o").rglob(f"{TMP_PREFIX}*")]
 
 

@@ -208,18 +208,21 @@ def replay(
     # a signal is recorded and the loop stops between scans (raised inside compiled code it
     # would become a SystemError)
     with deferred_interrupts() as stop:
-        total = log.count_laser_lines() if progress else 0
-        if options.max_scans is not None:
-            total = min(total, options.max_scans)
-        for k, rec in enumerate(islice(log, options.max_scans)):
-            if stop:
-                break
-            t0 = time.perf_counter()
-            system.step(rec)
-            scan_ms.append(1e3 * (time.perf_counter() - t0))
-            if progress:
-                progress(k + 1, total)
-        interrupted = bool(stop)
+        try:
+            total = log.count_laser_lines() if progress else 0
+            if options.max_scans is not None:
+                total = min(total, options.max_scans)
+            for k, rec in enumerate(islice(log, options.max_scans)):
+                if stop:
+                    break
+                t0 = time.perf_counter()
+                system.step(rec)
+                scan_ms.append(1e3 * (time.perf_counter() - t0))
+                if progress:
+                    progress(k + 1, total)
+        except KeyboardInterrupt:  # raised by the caller's progress callback
+            interrupted = True
+        interrupted |= bool(stop)
     if not system.times:
         raise KeyboardInterrupt  # stopped before the first scan: nothing to write
     with deferred_interrupts() as came:  # a signal now would lose every scan done

@@ -364,36 +364,38 @@ class SplamRun:
         # a signal is recorded and the loop stops between steps: raised inside compiled code
         # (numba) a KeyboardInterrupt becomes a SystemError and loses the run
         with deferred_interrupts() as stop:
-            for step in range(self.options.max_steps):
-                if stop:
-                    interrupted = True
-                    break
-                t0 = time.perf_counter()
-                self.step = step
-                self._apply_kidnap(step)
-                scan = self._sense()
-                if self.options.record_scans:
-                    self.recorded.append((self.robot.odom_pose, scan))
-                if step % COVERAGE_CURVE_EVERY == 0:
-                    self.coverage_curve.append((step, self.space.coverage(self.covered)))
-                pose, quality, observed = self._localize(scan)
-                self._watch_kidnap(step, quality, parent_unreachable)
-                pose = self.localizer.pose  # a detected kidnap restarts it at (0, 0, 0)
-                decision = self._explore(pose, scan, observed, quality)
-                parent_unreachable = decision.parent_unreachable
-                self._relocalize(step, decision)
-                gt.append(start.between(self.robot.true_pose).as_array())
-                est.append(self.localizer.pose.as_array())  # after a merge: the merged frame
-                self.est_frames.append(self.frame)
-                odom.append(self.robot.odom_pose.as_array())
-                if decision.done or decision.stuck:
-                    self._done = decision.done
+            try:
+                for step in range(self.options.max_steps):
+                    if stop:
+                        break
+                    t0 = time.perf_counter()
+                    self.step = step
+                    self._apply_kidnap(step)
+                    scan = self._sense()
+                    if self.options.record_scans:
+                        self.recorded.append((self.robot.odom_pose, scan))
+                    if step % COVERAGE_CURVE_EVERY == 0:
+                        self.coverage_curve.append((step, self.space.coverage(self.covered)))
+                    pose, quality, observed = self._localize(scan)
+                    self._watch_kidnap(step, quality, parent_unreachable)
+                    pose = self.localizer.pose  # a detected kidnap restarts it at (0, 0, 0)
+                    decision = self._explore(pose, scan, observed, quality)
+                    parent_unreachable = decision.parent_unreachable
+                    self._relocalize(step, decision)
+                    gt.append(start.between(self.robot.true_pose).as_array())
+                    est.append(self.localizer.pose.as_array())  # after a merge: the merged frame
+                    self.est_frames.append(self.frame)
+                    odom.append(self.robot.odom_pose.as_array())
+                    if decision.done or decision.stuck:
+                        self._done = decision.done
+                        step_ms.append(1e3 * (time.perf_counter() - t0))
+                        break
+                    self._move(decision.v, decision.w)
                     step_ms.append(1e3 * (time.perf_counter() - t0))
-                    break
-                self._move(decision.v, decision.w)
-                step_ms.append(1e3 * (time.perf_counter() - t0))
-                if progress:
-                    progress(step + 1, self.options.max_steps)
+                    if progress:
+                        progress(step + 1, self.options.max_steps)
+            except KeyboardInterrupt:  # raised by the caller's progress callback
+                interrupted = True
             interrupted |= bool(stop)
         with deferred_interrupts() as came:  # a signal now would lose every step done
             result = self._result(gt, est, odom, step_ms, time.perf_counter() - t_run, interrupted)
