@@ -528,19 +528,47 @@ EXPERIMENTS: dict[str, Callable[[ExperimentOptions], Report]] = {
 }
 
 
-def write_results(reports: list[Report], path: Path, figure_root: Path) -> None:
+def source_revision() -> str:
+    """The git commit of the bsplam source that ran (with "+changes" when the tree differs), or
+    "unknown" outside a git checkout: RESULTS.md says which code its numbers belong to."""
+    import subprocess
+
+    here = Path(__file__).parent
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no", "."],
+            cwd=here.parents[1],
+            capture_output=True,
+            text=True,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("+changes" if dirty else "")  # fmt: skip
+
+
+def write_results(
+    reports: list[Report], path: Path, figure_root: Path, opts: ExperimentOptions
+) -> None:
     """docs/RESULTS.md from the reports, in order."""
     from bsplam.io.outputs import atomic_write_text
 
     text = (
-        "# Results\n\nEvery number below was produced by `bsplam experiment all` on one run of "
-        "this machine (2 cores, shared); each section names the command that reproduces it.\n\n"
-        + "\n".join(r.markdown(figure_root) for r in reports)
+        "# Results\n\nEvery number below was produced by one run of "
+        f"`bsplam experiment all --trials {opts.trials} --seed {opts.seed}` on this machine "
+        f"(2 cores, shared), from source revision `{source_revision()}`; each section names the "
+        "command that reproduces it.\n\n" + "\n".join(r.markdown(figure_root) for r in reports)
     )
     atomic_write_text(path, text)
 
 
 def run_all(opts: ExperimentOptions, results_md: Path) -> list[Report]:
     reports = [EXPERIMENTS[name](opts) for name in EXPERIMENTS]
-    write_results(reports, results_md, results_md.parent)
+    write_results(reports, results_md, results_md.parent, opts)
     return reports
