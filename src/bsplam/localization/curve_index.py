@@ -33,23 +33,11 @@ def sample_with_normals(curve: Curve, spacing: float) -> tuple[np.ndarray, np.nd
 
 
 @numba.njit(cache=True)
-def _scan_cell(qx, qy, pts, start, c, best, bi):  # noqa: ANN001,ANN202
-    """The nearer of (best, bi) and the samples of cell c (squared distance, index)."""
+def _scan_cell(qx, qy, qnx, qny, min_cos, pts, nrm, start, c, best, bi):  # noqa: ANN001,ANN202
+    """The nearer of (best, bi) and the samples of cell c (squared distance, index), among those
+    whose normal is within acos(min_cos) of ±(qnx, qny); `min_cos` ≤ 0 takes every sample."""
     for m in range(start[c], start[c + 1]):
-        dx = pts[m, 0] - qx
-        dy = pts[m, 1] - qy
-        d2 = dx * dx + dy * dy
-        if d2 < best:
-            best = d2
-            bi = m
-    return best, bi
-
-
-@numba.njit(cache=True)
-def _scan_cell_facing(qx, qy, qnx, qny, min_cos, pts, nrm, start, c, best, bi):  # noqa: ANN001,ANN202
-    """`_scan_cell` over the samples whose normal is within acos(min_cos) of ±(qnx, qny)."""
-    for m in range(start[c], start[c + 1]):
-        if abs(nrm[m, 0] * qnx + nrm[m, 1] * qny) < min_cos:
+        if min_cos > 0.0 and abs(nrm[m, 0] * qnx + nrm[m, 1] * qny) < min_cos:
             continue
         dx = pts[m, 0] - qx
         dy = pts[m, 1] - qy
@@ -61,46 +49,10 @@ def _scan_cell_facing(qx, qy, qnx, qny, min_cos, pts, nrm, start, c, best, bi): 
 
 
 @numba.njit(cache=True)
-def grid_nearest_facing(qx, qy, qnx, qny, min_cos, nrm, pts, start, ox, oy, cell, nx, ny, gate):  # noqa: ANN001,ANN201,E501
-    """`grid_nearest_one` among the samples whose normal agrees with the query's unit normal
-    (qnx, qny) up to sign (|cos| ≥ `min_cos`); a zero query normal (unknown) accepts every sample.
-    A laser point on one wall then never pairs with the end of a wall meeting it at right angles
-    (a T-junction seen from the other side), which would tell the pose along the first wall."""
-    if qnx == 0.0 and qny == 0.0:
-        return grid_nearest_one(qx, qy, pts, start, ox, oy, cell, nx, ny, gate)
-    reach = int(math.ceil(gate / cell))
-    cx = int(math.floor((qx - ox) / cell))
-    cy = int(math.floor((qy - oy) / cell))
-    best = gate * gate
-    bi = -1
-    for ring in range(reach + 1):
-        x0, x1, y0, y1 = cx - ring, cx + ring, cy - ring, cy + ring
-        for ix in range(max(x0, 0), min(x1, nx - 1) + 1):
-            if ix in (x0, x1):
-                for iy in range(max(y0, 0), min(y1, ny - 1) + 1):
-                    best, bi = _scan_cell_facing(
-                        qx, qy, qnx, qny, min_cos, pts, nrm, start, ix * ny + iy, best, bi
-                    )
-            else:
-                if 0 <= y0 < ny:
-                    best, bi = _scan_cell_facing(
-                        qx, qy, qnx, qny, min_cos, pts, nrm, start, ix * ny + y0, best, bi
-                    )
-                if 0 <= y1 < ny and y1 != y0:
-                    best, bi = _scan_cell_facing(
-                        qx, qy, qnx, qny, min_cos, pts, nrm, start, ix * ny + y1, best, bi
-                    )
-        if bi >= 0 and best <= (ring * cell) ** 2:
-            break
-    return bi, best
-
-
-@numba.njit(cache=True)
-def grid_nearest_one(qx, qy, pts, start, ox, oy, cell, nx, ny, gate):  # noqa: ANN001,ANN201
-    """Index of the nearest bucketed sample within `gate` of (qx, qy) and its squared distance
-    (-1 when none). Cells are visited ring by ring around the query's cell and the search stops
-    once the next ring cannot hold anything nearer (ring R+1 is ≥ R cells away), so a point on a
-    wall costs ~9 cells whatever the gate. Compiled; the refinement calls it from its own loop."""
+def _ring_search(qx, qy, qnx, qny, min_cos, nrm, pts, start, ox, oy, cell, nx, ny, gate):  # noqa: ANN001,ANN202,E501
+    """Cells visited ring by ring around the query's cell; the search stops once the next ring
+    cannot hold anything nearer (ring R+1 is ≥ R cells away), so a point on a wall costs ~9
+    cells whatever the gate."""
     reach = int(math.ceil(gate / cell))
     cx = int(math.floor((qx - ox) / cell))
     cy = int(math.floor((qy - oy) / cell))
@@ -111,15 +63,39 @@ def grid_nearest_one(qx, qy, pts, start, ox, oy, cell, nx, ny, gate):  # noqa: A
         for ix in range(max(x0, 0), min(x1, nx - 1) + 1):
             if ix in (x0, x1):  # the ring's two full columns
                 for iy in range(max(y0, 0), min(y1, ny - 1) + 1):
-                    best, bi = _scan_cell(qx, qy, pts, start, ix * ny + iy, best, bi)
+                    best, bi = _scan_cell(
+                        qx, qy, qnx, qny, min_cos, pts, nrm, start, ix * ny + iy, best, bi
+                    )
             else:  # top and bottom cells only
                 if 0 <= y0 < ny:
-                    best, bi = _scan_cell(qx, qy, pts, start, ix * ny + y0, best, bi)
+                    best, bi = _scan_cell(
+                        qx, qy, qnx, qny, min_cos, pts, nrm, start, ix * ny + y0, best, bi
+                    )
                 if 0 <= y1 < ny and y1 != y0:
-                    best, bi = _scan_cell(qx, qy, pts, start, ix * ny + y1, best, bi)
+                    best, bi = _scan_cell(
+                        qx, qy, qnx, qny, min_cos, pts, nrm, start, ix * ny + y1, best, bi
+                    )
         if bi >= 0 and best <= (ring * cell) ** 2:
             break
     return bi, best
+
+
+@numba.njit(cache=True)
+def grid_nearest_facing(qx, qy, qnx, qny, min_cos, nrm, pts, start, ox, oy, cell, nx, ny, gate):  # noqa: ANN001,ANN201,E501
+    """`grid_nearest_one` among the samples whose normal agrees with the query's unit normal
+    (qnx, qny) up to sign (|cos| ≥ `min_cos`); a zero query normal (unknown) accepts every sample.
+    A laser point on one wall then never pairs with the end of a wall meeting it at right angles
+    (a T-junction seen from the other side), which would tell the pose along the first wall."""
+    if qnx == 0.0 and qny == 0.0:
+        min_cos = 0.0
+    return _ring_search(qx, qy, qnx, qny, min_cos, nrm, pts, start, ox, oy, cell, nx, ny, gate)
+
+
+@numba.njit(cache=True)
+def grid_nearest_one(qx, qy, pts, start, ox, oy, cell, nx, ny, gate):  # noqa: ANN001,ANN201
+    """Index of the nearest bucketed sample within `gate` of (qx, qy) and its squared distance
+    (-1 when none). Compiled; the refinement calls it from its own loop."""
+    return _ring_search(qx, qy, 0.0, 0.0, 0.0, pts, pts, start, ox, oy, cell, nx, ny, gate)
 
 
 class CurveIndex:
