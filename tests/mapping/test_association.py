@@ -6,6 +6,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mapping_scenes import Scene, scan_of
@@ -152,3 +153,16 @@ def test_a_corner_neighbour_is_not_an_overlap() -> None:
     p = AssociationParams()
     horizontal = ObservedSamples.of(_segment_curve(-2.0, 0.0, (False, True)), p.spacing_m)
     assert match_pair(horizontal, vertical, p) is None
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known miss (1 noise draw in 400 at zero pose error): the 3.8 m wall is not associated "
+    "with its exact map curve; found by hypothesis, not fixed yet",
+)
+def test_matches_its_own_wall_for_the_known_bad_noise_draw() -> None:
+    cmap = _map_of(CORRIDOR, *ALONG)
+    true = Pose(4.0, 0.5, -0.1)
+    observed = extract_curves(scan_of(CORRIDOR, true, np.random.default_rng(311)), true)
+    matched = {m.observed for m in cmap.associate(observed)}
+    assert {i for i, c in enumerate(observed) if c.length > 1.0} <= matched
