@@ -182,3 +182,13 @@ def test_a_rejected_fit_in_an_agreeing_view_is_no_kidnap() -> None:
     refused = Q(corrected=False, n_matched_curves=2, inlier_share=0.49, map_agreement=0.97)
     assert not does_not_associate(refused)
     assert run([GOOD] * 5 + [refused] * 10) == []
+
+
+def test_chance_pairs_in_a_contradicted_view_do_not_associate() -> None:
+    # curves world after a kidnap: an arc pairs with a map arc, most points on it, yet the beams
+    # pass through nearly all of the map in view
+    chance = Q(n_observed_curves=2, n_matched_curves=1, inlier_share=0.9, map_agreement=0.05)
+    assert does_not_associate(chance)
+    assert not does_not_associate(replace(chance, map_agreement=0.5))
+    assert not does_not_associate(replace(chance, map_agreement=math.nan))
+    assert run([GOOD] * 5 + [chance] * CONFIRM_SCANS) == [5 + CONFIRM_SCANS - 1]

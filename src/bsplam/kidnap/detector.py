@@ -22,7 +22,9 @@ Beyond the paper, so that full runs without a kidnap never trip it:
   look-alike kidnap logged;
 - no curve paired is no kidnap while the beams confirm most of the map in view;
 - a few curves paired by chance (a fresh place has look-alike wall pieces) still do not associate
-  when most points lie off the map and the beams contradict much of the map in view.
+  when most points lie off the map and the beams contradict much of the map in view, or when the
+  beams contradict almost all of it, however many points lie on map curves (arcs of pillars and
+  curved walls fit many places).
 Never declared in open space (a scan without curves) or with nothing to match against (an empty map,
 no map curve in view): the localization quality says so (`nothing_to_match`).
 """
@@ -46,6 +48,9 @@ LOST_MAX_INLIERS = 0.4  # a corrected scan whose curves paired, but only by chan
 # points on the map and the map in view not confirmed (< AGREEING_VIEW) (office after a kidnap: 1-3
 # chance pairs, 0.23-0.34 of the points, 0.55-0.78 agreement; no run of 3 such scans right after
 # tracking in 21 000 logged steps of office, curves, twin-wings and lirmm without a kidnap)
+CONTRADICTED_VIEW = 0.2  # beams confirming < 20 % of the map in view: whatever paired, paired by
+# chance (curves world after a kidnap: 0.0-0.16 for 40 steps while 1-2 curves paired on arcs with
+# 0.5-0.93 of the points; < 0.2 on 20 of 21 205 logged scans without a kidnap, never 2 in a row)
 REJECTED_MAX_INLIERS = 0.5  # a rejected correction with < 50 % of the points on the map: a kidnap
 # (a rejection with most points on the map is the map disagreeing in part: 0.72-0.99 measured)
 JUMP_RAD = 0.25  # [rad] one-step heading correction that is a kidnap: 0.31-0.83 measured when the
@@ -73,6 +78,8 @@ def does_not_associate(q: QualityLike) -> bool:
     """True when the scan had curves and something to match against, yet nothing associated."""
     if q.nothing_to_match or q.n_observed_curves == 0:
         return False
+    if q.map_agreement < CONTRADICTED_VIEW:
+        return True  # the beams go through almost all of the map in view (NaN: no say)
     limit = UNMATCHED_MAX_INLIERS if q.n_observed_curves > 1 else SINGLE_CURVE_MAX_INLIERS
     if q.n_matched_curves == 0 and q.inlier_share < limit:
         return not q.map_agreement >= AGREEING_VIEW  # NaN (nothing tested): no say
