@@ -15,7 +15,6 @@ from bsplam.kidnap.detector import (
     UNREACHABLE_WINDOW_STEPS,
     KidnapDetector,
     does_not_associate,
-    view_contradicted,
 )
 
 
@@ -183,17 +182,3 @@ def test_a_rejected_fit_in_an_agreeing_view_is_no_kidnap() -> None:
     refused = Q(corrected=False, n_matched_curves=2, inlier_share=0.49, map_agreement=0.97)
     assert not does_not_associate(refused)
     assert run([GOOD] * 5 + [refused] * 10) == []
-
-
-def test_chance_pairs_right_after_an_agreeing_view_are_a_kidnap() -> None:
-    # curves world after a kidnap: an arc pairs with a map arc, most points on it, yet the beams
-    # pass through nearly all of the map in view
-    chance = Q(n_observed_curves=2, n_matched_curves=1, inlier_share=0.9, map_agreement=0.05)
-    assert view_contradicted(chance)
-    assert not view_contradicted(replace(chance, map_agreement=0.5))
-    assert not view_contradicted(replace(chance, map_agreement=math.nan))
-    assert not view_contradicted(replace(chance, n_observed_curves=1))  # one curve: weak evidence
-    assert run([GOOD] * 5 + [chance] * CONFIRM_SCANS) == [5 + CONFIRM_SCANS - 1]
-    # a slow slide of the agreement (a poor map) is no jump: never armed
-    sliding = replace(GOOD, map_agreement=0.3)
-    assert run([GOOD] * 5 + [sliding] * 3 + [chance] * (2 * CONFIRM_SCANS)) == []

@@ -22,9 +22,7 @@ Beyond the paper, so that full runs without a kidnap never trip it:
   look-alike kidnap logged;
 - no curve paired is no kidnap while the beams confirm most of the map in view;
 - a few curves paired by chance (a fresh place has look-alike wall pieces) still do not associate
-  when most points lie off the map and the beams contradict much of the map in view, or, right
-  after a scan that tracked an agreeing view, when the beams contradict almost all of it, however
-  many points lie on map curves (arcs of pillars and curved walls fit many places).
+  when most points lie off the map and the beams contradict much of the map in view.
 Never declared in open space (a scan without curves) or with nothing to match against (an empty map,
 no map curve in view): the localization quality says so (`nothing_to_match`).
 """
@@ -48,11 +46,6 @@ LOST_MAX_INLIERS = 0.4  # a corrected scan whose curves paired, but only by chan
 # points on the map and the map in view not confirmed (< AGREEING_VIEW) (office after a kidnap: 1-3
 # chance pairs, 0.23-0.34 of the points, 0.55-0.78 agreement; no run of 3 such scans right after
 # tracking in 21 000 logged steps of office, curves, twin-wings and lirmm without a kidnap)
-CONTRADICTED_VIEW = 0.2  # beams confirming < 20 % of the map in view, ≥ 2 curves observed, right
-# after a scan that tracked an agreeing view (a jump): whatever paired, paired by chance (curves
-# world after a kidnap: 0.99 then 0.0-0.16 for 40 steps while 1 of 2 curves paired on arcs with
-# 0.5-0.93 of the points). A slow slide is a poor map, no kidnap: a full run of curves (seed 0,
-# ATE 1.4 m) went 0.32 → 0.10 over 8 scans with all points on the map
 REJECTED_MAX_INLIERS = 0.5  # a rejected correction with < 50 % of the points on the map: a kidnap
 # (a rejection with most points on the map is the map disagreeing in part: 0.72-0.99 measured)
 JUMP_RAD = 0.25  # [rad] one-step heading correction that is a kidnap: 0.31-0.83 measured when the
@@ -90,15 +83,6 @@ def does_not_associate(q: QualityLike) -> bool:
     # the fit failed, not the place (twin-wings seed 2: 0.49 of the points, 0.96-0.98 agreement)
 
 
-def view_contradicted(q: QualityLike) -> bool:
-    """True when ≥ 2 curves were seen and the beams go through almost all of the map in view,
-    however many points lie on map curves (arcs of pillars and curved walls fit many places);
-    a kidnap sign only right after an agreeing view (`KidnapDetector`). NaN: no say."""
-    return (
-        not q.nothing_to_match and q.n_observed_curves > 1 and q.map_agreement < CONTRADICTED_VIEW
-    )
-
-
 def tracks(q: QualityLike) -> bool:
     """True when the scan was corrected against the map and most of its points lie on it."""
     return not q.nothing_to_match and q.corrected and q.inlier_share >= TRACKING_MIN_INLIERS
@@ -125,7 +109,6 @@ class KidnapDetector:
         self.suspect_count = 0  # consecutive non-associating scans so far
         self._armed = False  # the current run of bad scans began right after a tracking scan
         self._tracking = False  # the last localized scan tracked the map
-        self._agreed = False  # ... and the beams confirmed the map in view (`AGREEING_VIEW`)
         self._step = 0
         self._unreachable: list[int] = []  # steps of `parent_unreachable` events while tracking
 
@@ -150,18 +133,16 @@ class KidnapDetector:
             return self._declare()
         if quality is None:
             return False
-        contradicted = view_contradicted(quality) and (self.suspect_count > 0 or self._agreed)
-        if does_not_associate(quality) or contradicted:
+        if does_not_associate(quality):
             if self.suspect_count == 0:
                 self._armed = self._tracking
             self.suspect_count += 1
-            self._tracking = self._agreed = False
+            self._tracking = False
             if self._armed and self.suspect_count >= self.confirm_scans:
                 return self._declare()
             return False
         self.suspect_count = 0
         self._tracking = tracks(quality)
-        self._agreed = self._tracking and quality.map_agreement >= AGREEING_VIEW
         return False
 
     def _unreachable_repeated(self, needed: int) -> bool:
@@ -174,6 +155,6 @@ class KidnapDetector:
     def _declare(self) -> bool:
         self.suspect_count = 0
         self._armed = False
-        self._tracking = self._agreed = False
+        self._tracking = False
         self._unreachable = []
         return True
