@@ -207,29 +207,3 @@ def test_a_union_that_misses_its_samples_is_refused() -> None:
     near = CurveSamples.of(_line(1.0, 3.0, 0.01))
     joined = union_fit(wall, 1.0, near, 1.0, MapParams())
     assert joined is not None and abs(joined.length - 3.0) < 0.01
-
-
-def _arc(a0: float, a1: float, radius: float, rng: np.random.Generator) -> Curve:
-    """A view of the circle of `radius` [m] about the origin from angle a0 to a1 [rad], 1 cm noise."""
-    a = np.linspace(a0, a1, 200)
-    pts = radius * np.column_stack([np.cos(a), np.sin(a)]) + rng.normal(0.0, 0.01, (200, 2))
-    return fit_points(pts, 0.01)
-
-
-def test_an_extension_seen_once_yields_to_later_views_however_often_the_rest_was_seen() -> None:
-    # a ring wall (r 3.2 m) mapped over 0-60° by 20 views, then extended to 80° by one view 4 cm off
-    # (pose error); five good views of 40-80° must pull the extension back: it holds one
-    # observation, not the 20 of the curve's older part
-    rng = np.random.default_rng(3)
-    cmap = CurveMap()
-    for _ in range(20):
-        cmap.integrate([_arc(0.0, math.radians(60.0), 3.2, rng)])
-    cmap.integrate([_arc(math.radians(40.0), math.radians(80.0), 3.24, rng)])
-    for _ in range(5):
-        cmap.integrate([_arc(math.radians(40.0), math.radians(80.0), 3.2, rng)])
-    assert len(cmap) == 1
-    pts = cmap.curves[0].sample(0.05)
-    angle = np.arctan2(pts[:, 1], pts[:, 0])
-    tail = (angle > math.radians(62.0)) & (angle < math.radians(78.0))
-    assert np.count_nonzero(tail) > 10
-    assert np.abs(np.hypot(*pts[tail].T) - 3.2).max() < 0.015

@@ -6,8 +6,7 @@
   associated with tight thresholds, the end test lenient. A matched observation extends its map
   curve: both curves are sampled, the observation's samples are ordered along the map curve by
   their projection (by their own arc length past its ends, while they keep its direction), and one
-  cubic is fitted to the union, each sample weighted by the observations that covered it (a
-  stretch one view added weighs one view, however often the rest of the curve was seen). A
+  cubic is fitted to the union, the map curve weighted by the observations it already holds. A
   real end of either curve ends the union: the other's samples beyond it are dropped (so a distant
   view that rounded a corner is cut back when a closer one sees the corner). An unmatched
   observation is added. Map curves that come to overlap (one wall grown from both sides, or
@@ -72,7 +71,7 @@ class MapParams:
             gate_m=0.15, max_mean_distance_m=0.06, min_overlap_m=0.2, strict_ends=False
         )
     )
-    max_weight: float = 20.0  # observations a map-curve sample counts at most: old maps adapt
+    max_weight: float = 20.0  # observations a map curve counts at most: old maps still adapt
     end_merge_tol_m: float = 0.1  # [m] ends closer than this along the curve end together
     knot_spacing_m: float = KNOT_SPACING_M
 
@@ -90,8 +89,7 @@ class NearestOnMap(NamedTuple):
 class _Entry(NamedTuple):
     curve: Curve
     samples: CurveSamples
-    weight: np.ndarray  # (M,) observations folded in at each sample (capped): a stretch one view
-    # added stays light until views see it again, however often the rest was seen
+    weight: float  # observations folded in (capped)
 
 
 class _Index:
@@ -239,12 +237,11 @@ class CurveMap:
     def _add(self, curve: Curve, weight: float) -> int:
         cid = self._next_id
         self._next_id += 1
-        samples = CurveSamples.of(curve)
-        self._set(cid, samples, np.full(len(samples.s), weight))
+        self._set(cid, curve, weight)
         return cid
 
-    def _set(self, cid: int, samples: CurveSamples, weight: np.ndarray) -> None:
-        self._entries[cid] = _Entry(samples.curve, samples, weight)
+    def _set(self, cid: int, curve: Curve, weight: float) -> None:
+        self._entries[cid] = _Entry(curve, CurveSamples.of(curve), weight)
         self._index = None
         self._curves = None
 
@@ -256,21 +253,20 @@ class CurveMap:
     def _fold(self, cid: int, curve: Curve, weight: float) -> bool:
         """Extend map curve `cid` with an observation; False when their union is refused."""
         e = self._entries[cid]
-        obs = CurveSamples.of(curve)
-        new = _union(e.samples, e.weight, obs, np.full(len(obs.s), weight), self.params)
+        new = union_fit(e.samples, e.weight, CurveSamples.of(curve), weight, self.params)
         if new is None:
             return False
-        self._set(cid, *new)
+        self._set(cid, new, min(e.weight + weight, self.params.max_weight))
         return True
 
     def _absorb(self, cid: int, other: int) -> bool:
         """Merge map curve `other` into `cid`; False (both kept) when their union is refused."""
         e, o = self._entries[cid], self._entries[other]
-        new = _union(e.samples, e.weight, o.samples, o.weight, self.params)
+        new = union_fit(e.samples, e.weight, o.samples, o.weight, self.params)
         if new is None:
             return False
         self._remove(other)
-        self._set(cid, *new)
+        self._set(cid, new, min(e.weight + o.weight, self.params.max_weight))
         return True
 
     def _merge_overlapping(self, cid: int) -> list[tuple[int, int]]:
@@ -308,37 +304,18 @@ def union_fit(
     other_weight: float,
     params: MapParams,
 ) -> Curve | None:
-    """`_union` of two curves each of one weight throughout; the curve only."""
-    new = _union(
-        base, np.full(len(base.s), base_weight), other, np.full(len(other.s), other_weight), params
-    )
-    return None if new is None else new[0].curve
-
-
-def _union(
-    base: CurveSamples,
-    base_weight: np.ndarray,
-    other: CurveSamples,
-    other_weight: np.ndarray,
-    params: MapParams,
-) -> tuple[CurveSamples, np.ndarray] | None:
     """One cubic through the samples of two overlapping curves, ordered along `base` (module doc).
 
     Past base's ends, other's samples extend it only while they keep base's end direction within
     `EXTEND_MAX_TURN`: an observation that rounds a corner does not drag the wall round it. A real
     end of either curve ends the union there: the other curve's samples beyond it are dropped (a
     first, distant view that rounded a corner is cut back where a later view saw the corner).
-    Weights (M,) / (K,): observations at each sample; the union's samples get the sum of both
-    curves' weights where each covers them (capped at `params.max_weight`), so an extension carries
-    the weight of the view that added it, not that of the whole map curve.
     None when the cubic misses the union's samples by more than `UNION_MAX_RMS_M` (RMS): the two
-    are not one smooth curve after all (two sides of a pillar, a wall and its reflection...).
-    Returns the union's samples and their weights."""
+    are not one smooth curve after all (two sides of a pillar, a wall and its reflection...)."""
     proj = base.project(other.points)
     inside = ~proj.clamped
     if np.sum(np.einsum("ij,ij->i", other.tangents, proj.tangent)[inside]) < 0.0:
         other = CurveSamples.of(other.curve.reversed())
-        other_weight = other_weight[::-1]
         proj = base.project(other.points)
         inside = ~proj.clamped
     tol = params.end_merge_tol_m
@@ -376,18 +353,7 @@ def _union(
     flags_o = (b.start_is_end and bool(keep_o[0]), b.end_is_end and bool(keep_o[-1]))
     start = _end_flag(_reach(ub, 0), _reach(uo, 0), flags_b[0], flags_o[0], tol)
     end = _end_flag(_reach(ub, 1), _reach(uo, 1), flags_b[1], flags_o[1], tol)
-    new = CurveSamples.of(Curve(DEGREE, t, P, start, end))
-    at = new.s + u[0]  # the union's parameter is chord length, ≈ arc length along base [m]
-    w = _cover(at, ub, base_weight[keep_b]) + _cover(at, uo, other_weight[keep_o])
-    return new, np.clip(w, 1.0, params.max_weight)
-
-
-def _cover(at: np.ndarray, u: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Weights w of samples at increasing positions u [m], interpolated at `at`; 0 outside them."""
-    if len(u) == 0:
-        return np.zeros(len(at))
-    order = np.argsort(u, kind="stable")
-    return np.interp(at, u[order], w[order], left=0.0, right=0.0)
+    return Curve(DEGREE, t, P, start, end)
 
 
 def _reach(u: np.ndarray, end: int) -> float:
@@ -444,8 +410,8 @@ def _order_along(
     return out
 
 
-def _sample_sigma(c: CurveSamples, weight: np.ndarray) -> np.ndarray:
-    sig = UNION_SIGMA_M / np.sqrt(weight)
+def _sample_sigma(c: CurveSamples, weight: float) -> np.ndarray:
+    sig = np.full(len(c.s), UNION_SIGMA_M / math.sqrt(weight))
     if c.curve.start_is_end:
         sig[0] *= END_SIGMA_FRACTION
     if c.curve.end_is_end:
