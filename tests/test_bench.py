@@ -81,3 +81,22 @@ def test_replay_memory_keys_are_per_child(tmp_path):
     doc = json.loads(out.stdout)
     assert doc["replay_scans"] == 10 and doc["replay_scans_quarter"] == 2
     assert 50 < doc["replay_peak_rss_mb_quarter"] < 2000 and 50 < doc["replay_peak_rss_mb"] < 2000
+
+
+def _own_hwm_mb() -> float:
+    with open("/proc/self/status") as status:
+        return float(next(ln.split()[1] for ln in status if ln.startswith("VmHWM:"))) / 1024.0
+
+
+def test_child_peak_is_its_own_not_its_big_parents():
+    """A bench child started from a process holding ~600 MB more reports its own peak: Linux's
+    ru_maxrss would have carried the parent's resident set over through fork and exec."""
+    from bsplam.pipeline.bench_run import _child
+
+    ballast = np.ones(600 * 2**20 // 8)  # 600 MB, touched
+    parent = _own_hwm_mb()
+    world = Path(__file__).parent / "data" / "worlds" / "two_rooms.yaml"
+    metrics, peak = _child(["run", str(world), "--max-steps", "5"])
+    assert metrics["steps"] == 5
+    assert 50.0 < peak < parent - 300.0
+    del ballast

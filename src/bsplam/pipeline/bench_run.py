@@ -7,8 +7,11 @@ the compilation holds ~250 MB more at its peak than the run itself. The peaks ar
 the cache filled (a short unmeasured warm-up first); `first_run_peak_rss_mb` is the one-time
 peak of a short run that compiles everything (an empty cache directory).
 
-Each run goes in a child process (`python -m bsplam ...`) whose own peak resident set comes from
-`os.wait4` (per child; `RUSAGE_CHILDREN` would give the largest of all children so far).
+Each run goes in a child process (`bsplam ...` through `PEAK_LAUNCHER`) that reports its own
+peak resident set, VmHWM of /proc/self/status: the peak of its own address space. `wait4`'s or
+`getrusage`'s ru_maxrss would not do: Linux carries the resident set of the forked copy of the
+parent into it across exec, so a bench started from a big process (`bsplam experiment all`: 650
+MB) read that parent's size for every child.
 """
 
 from __future__ import annotations
@@ -29,19 +32,36 @@ REPLAY_LOG = "intel.clf.bz2"
 DATA_DIR = Path(os.environ.get("BSPLAM_DATA", "../shared/data"))
 
 
+# `python -c PEAK_LAUNCHER PEAK_FILE ARGS...` runs `bsplam ARGS...` and, however it exits, writes
+# its VmHWM [kB] to PEAK_FILE
+PEAK_LAUNCHER = """
+import runpy, sys
+peak_file = sys.argv[1]
+sys.argv = ["bsplam", *sys.argv[2:]]
+try:
+    runpy.run_module("bsplam", run_name="__main__")
+finally:
+    with open("/proc/self/status") as status:
+        hwm = next(line.split()[1] for line in status if line.startswith("VmHWM:"))
+    with open(peak_file, "w") as out:
+        out.write(hwm)
+"""
+
+
 def _child(command: list[str], env: dict[str, str] | None = None) -> tuple[dict, float]:
     """metrics.json of `bsplam COMMAND --out TMP` run in a child process, and its peak RSS [MB]."""
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "bsplam", *command, "--out", tmp]
+        peak_file = Path(tmp) / "peak_kb"
+        out = Path(tmp) / "out"
+        cmd = [sys.executable, "-c", PEAK_LAUNCHER, str(peak_file), *command, "--out", str(out)]
         with open(Path(tmp) / "stderr.txt", "w+b") as err:
-            proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, env=env)
-            _, status, usage = os.wait4(proc.pid, 0)
-            proc.returncode = os.waitstatus_to_exitcode(status)
+            proc = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=err, env=env)
             if proc.returncode != 0:
                 err.seek(0)
                 raise subprocess.CalledProcessError(proc.returncode, cmd, stderr=err.read())
-        metrics = json.loads((Path(tmp) / "metrics.json").read_text())
-    return metrics, usage.ru_maxrss / 1024.0  # Linux: kilobytes
+        metrics = json.loads((out / "metrics.json").read_text())
+        peak_kb = float(peak_file.read_text())
+    return metrics, peak_kb / 1024.0
 
 
 def bench_run(opts) -> dict:  # noqa: ANN001 - bsplam.bench.BenchOptions
