@@ -26,9 +26,10 @@ TWO_ROOMS = Path(__file__).parents[1] / "data" / "worlds" / "two_rooms.yaml"
 
 
 def _fig5_rows(ate_odo: float, ate: float, map_err: float, coll: int, cov: float, done: bool):
+    """Rows of both modes; the localized run's own dead reckoning is 2 × the odometry-only ATE."""
     return [
-        ["w", "odometry only", ate_odo, 0.2, 3, cov, done, 100],
-        ["w", "B-spline localization", ate, map_err, coll, cov, done, 100],
+        ["w", "odometry only", ate_odo, ate_odo, 0.2, 3, cov, done, 100],
+        ["w", "B-spline localization", ate, 2 * ate_odo, map_err, coll, cov, done, 100],
     ]
 
 
@@ -41,7 +42,7 @@ def test_fig5_verdict_all_met():
     ("rows", "missed"),
     [
         (_fig5_rows(1.0, 0.2, 0.02, 0, 0.95, True), "ATE 0.200 m"),
-        (_fig5_rows(0.3, 0.09, 0.02, 0, 0.95, True), "ATE 0.090 m"),  # > 0.25 × odometry
+        (_fig5_rows(0.15, 0.09, 0.02, 0, 0.95, True), "ATE 0.090 m"),  # > 0.25 × dead reckoning
         (_fig5_rows(1.0, 0.05, 0.08, 0, 0.95, True), "map error 0.080 m"),
         (_fig5_rows(1.0, 0.05, 0.02, 2, 0.95, True), "2 collisions"),
         (_fig5_rows(1.0, 0.05, 0.02, 0, 0.85, True), "coverage 0.850"),
@@ -116,7 +117,8 @@ def test_fig5_on_a_small_world(tmp_path):
     metrics = json.loads(
         (tmp_path / "runs" / "fig5" / "two_rooms-localized" / "metrics.json").read_text()
     )
-    assert loc[2] == metrics["ate_rmse_m"] and loc[3] == metrics["map_error_m"]
+    assert loc[2] == metrics["ate_rmse_m"] and loc[3] == metrics["odometry_ate_rmse_m"]
+    assert loc[4] == metrics["map_error_m"]
     assert rep.figures[0].exists() and rep.figures[0].stat().st_size > 10_000
     assert "two_rooms" in rep.markdown(tmp_path)
 

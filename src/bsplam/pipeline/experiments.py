@@ -130,8 +130,9 @@ def fig5(opts: ExperimentOptions) -> Report:
         odo, loc = res[2 * i], res[2 * i + 1]
         for label, r in (("odometry only", odo), ("B-spline localization", loc)):
             m = r["metrics"]
-            rows.append([w, label, m["ate_rmse_m"], m["map_error_m"], m["collisions"],
-                         m["coverage"], m["exploration_complete"], m["steps"]])  # fmt: skip
+            rows.append([w, label, m["ate_rmse_m"], m["odometry_ate_rmse_m"], m["map_error_m"],
+                         m["collisions"], m["coverage"], m["exploration_complete"],
+                         m["steps"]])  # fmt: skip
         path = opts.figures_dir / f"fig5-{Path(w).stem}.png"
         path.parent.mkdir(parents=True, exist_ok=True)
         write_compare_figure(
@@ -146,6 +147,7 @@ def fig5(opts: ExperimentOptions) -> Report:
             "world",
             "mode",
             "ATE RMSE [m]",
+            "dead reckoning ATE, same run [m]",
             "map error [m]",
             "collisions",
             "coverage",
@@ -159,18 +161,20 @@ def fig5(opts: ExperimentOptions) -> Report:
     )
 
 
-FIG5_TARGETS = "ATE ≤ 0.10 m and ≤ 0.25 × odometry only, map error ≤ 0.05 m, no collision, coverage ≥ 0.90, complete"
+FIG5_TARGETS = "ATE ≤ 0.10 m and ≤ 0.25 × dead reckoning, map error ≤ 0.05 m, no collision, coverage ≥ 0.90, complete"
 
 
 def fig5_verdict(rows: list[list]) -> list[str]:
-    """One line per world: localized against odometry only, and issue 4's targets met or missed."""
+    """One line per world: localized against odometry only, and issue 4's targets met or missed
+    (the ATE against the dead reckoning of the same run, `odometry_ate_rmse_m`: the odometry-only
+    run explores differently and may stop early)."""
     lines = []
     for odo, loc in zip(rows[0::2], rows[1::2]):
-        w, _, ate, map_err, coll, cov, done, _ = loc
+        w, _, ate, dead_reckoning, map_err, coll, cov, done, _ = loc
         missed = [
             name
             for name, ok in (
-                (f"ATE {format_cell(ate)} m", ate <= 0.10 and ate <= 0.25 * odo[2]),
+                (f"ATE {format_cell(ate)} m", ate <= 0.10 and ate <= 0.25 * dead_reckoning),
                 (f"map error {format_cell(map_err)} m", map_err <= 0.05),
                 (f"{coll} collisions", coll == 0),
                 (f"coverage {format_cell(cov)}", cov >= 0.90),
@@ -181,7 +185,9 @@ def fig5_verdict(rows: list[list]) -> list[str]:
         ratio = ate / odo[2] if odo[2] > 0 else math.nan
         lines.append(
             f"- **{w}**: localized ATE = {format_cell(ratio)} × odometry only "
-            f"({format_cell(ate)} vs {format_cell(odo[2])} m); targets ({FIG5_TARGETS}): "
+            f"({format_cell(ate)} vs {format_cell(odo[2])} m), "
+            f"{format_cell(ate / dead_reckoning if dead_reckoning > 0 else math.nan)} × the same "
+            f"run's dead reckoning ({format_cell(dead_reckoning)} m); targets ({FIG5_TARGETS}): "
             + ("all met." if not missed else "missed: " + ", ".join(missed) + ".")
         )
     return lines
