@@ -20,6 +20,7 @@ from bsplam.pipeline.experiments import (
     kidnap_verdict,
     online_estimate,
     speed_verdict,
+    write_results,
 )
 
 TWO_ROOMS = Path(__file__).parents[1] / "data" / "worlds" / "two_rooms.yaml"
@@ -132,3 +133,14 @@ def test_online_estimate_hides_the_steps_between_detection_and_merge():
     assert np.isnan(never[4:]).all() and np.array_equal(never[:4], est[:4])
     undetected = online_estimate(est, {"step": 2, "detected_step": None, "recovered_step": None})
     assert np.array_equal(undetected, est)
+
+
+def test_results_header_names_the_numeric_library_versions(tmp_path):
+    """RESULTS.md names numpy's and scipy's versions: a full run's step count depends on them."""
+    from importlib.metadata import version
+
+    path = tmp_path / "RESULTS.md"
+    write_results([], path, tmp_path, ExperimentOptions(trials=2))
+    head = path.read_text().splitlines()[2]
+    assert "--trials 2" in head
+    assert f"numpy {version('numpy')}" in head and f"scipy {version('scipy')}" in head

@@ -559,6 +559,22 @@ def source_revision() -> str:
     return head + ("+changes" if dirty else "")  # fmt: skip
 
 
+def numeric_versions() -> str:
+    """The versions of the numeric libraries that ran: a full run is chaotic enough (thousands of
+    closed-loop steps) that a different numpy or scipy rounding changes its step count and figures,
+    so RESULTS.md names them beside the source revision."""
+    import sys
+    from importlib.metadata import PackageNotFoundError, version
+
+    parts = [f"Python {sys.version.split()[0]}"]
+    for name in ("numpy", "scipy", "numba"):
+        try:
+            parts.append(f"{name} {version(name)}")
+        except PackageNotFoundError:
+            parts.append(f"{name} missing")
+    return ", ".join(parts)
+
+
 def write_results(
     reports: list[Report], path: Path, figure_root: Path, opts: ExperimentOptions
 ) -> None:
@@ -568,8 +584,9 @@ def write_results(
     text = (
         "# Results\n\nEvery number below was produced by one run of "
         f"`bsplam experiment all --trials {opts.trials} --seed {opts.seed}` on this machine "
-        f"(2 cores, shared), from source revision `{source_revision()}`; each section names the "
-        "command that reproduces it.\n\n" + "\n".join(r.markdown(figure_root) for r in reports)
+        f"(2 cores, shared), from source revision `{source_revision()}` with "
+        f"{numeric_versions()}; each section names the command that reproduces it.\n\n"
+        + "\n".join(r.markdown(figure_root) for r in reports)
     )
     atomic_write_text(path, text)
 
