@@ -1,9 +1,10 @@
-"""The simulated target of issue 3 (not met yet, see NOT_MET): a scripted drive through lirmm,
-mapping as it goes, within 5 cm RMSE.
+"""The simulated target of issue 3 (met for seeds 0 and 1, not yet for 2 and 3, see NOT_MET): a
+scripted drive through lirmm, mapping as it goes, within 5 cm RMSE.
 
 The robot drives a fixed control sequence (turns in place, straight legs) twice around the west
 loop of `lirmm`: lobby → south corridor → cross corridor C1 → north corridor → lobby, ~44 m a lap.
-The simulator's odometry (noise + wheel-scale and heading drift) feeds the localizer; every 0.5 m
+The simulator's odometry (noise + wheel-scale and heading drift) feeds the localizer, which
+calibrates the odometry's distance scale as it goes (`calibrate_odometry`); every 0.5 m
 (or 0.5 rad) the observed curves are integrated into the curve map at the corrected pose. The first
 lap builds the map (and drifts along the featureless stretches, C1 most: the odometry then sets
 the pose along the corridor); the second localizes in it, as a robot does once it has explored.
@@ -17,7 +18,7 @@ import numpy as np
 import pytest
 
 from bsplam.geometry.se2 import Pose
-from bsplam.localization.localizer import LocalizationStatus, Localizer
+from bsplam.localization.localizer import LocalizationStatus, Localizer, LocalizerParams
 from bsplam.mapping.curvemap import CurveMap
 from bsplam.mapping.fitting import extract_curves
 from bsplam.sim.laser import Laser
@@ -64,7 +65,7 @@ def drive(world: World, seed: int) -> tuple[np.ndarray, np.ndarray, dict[str, in
     robot = SimRobot(world, np.random.default_rng(robot_ss))
     laser = Laser(world)
     laser_rng = np.random.default_rng(laser_ss)
-    localizer = Localizer()
+    localizer = Localizer(LocalizerParams(calibrate_odometry=True))
     curve_map = CurveMap()
     odom_prev = robot.odom_pose
     mapped_at: Pose | None = None
@@ -96,17 +97,27 @@ def rmse(e: np.ndarray) -> float:
     return math.sqrt(float(np.mean(e**2)))
 
 
-# Issue 3's target, not met yet: with two true laps (the second repeating the first) the RMSE is
-# 0.065 / 0.088 m for seeds 0 / 1 (0.124 / 0.052 for seeds 2 / 3; dead reckoning 1.38 / 0.86 /
-# 0.42 / 1.61 m). The first lap maps the long corridors while the pose drifts along them (nothing
-# observes the along-corridor direction there, and there is no loop closure), and the second lap
-# localizes against that bent map. Strict: the test fails the day the target is reached, to be
-# turned back into a plain test.
-NOT_MET = "issue 3 target not met: 0.065-0.124 m RMSE over two laps (see above)"
+# Issue 3's target, met for seeds 0 and 1 only. With the odometry's distance scale calibrated
+# online (`LocalizerParams.calibrate_odometry`: the simulated wheels read 1 % long, and along the
+# featureless stretches the pose follows them) the RMSE over two true laps is 0.028 / 0.041 /
+# 0.071 / 0.051 m for seeds 0-3 (0.055 / 0.032 / 0.049 / 0.085 for seeds 4-7; without the
+# calibration 0.065 / 0.088 / 0.124 / 0.052, 0.072 / 0.042 / 0.046 / 0.085). What is left: the
+# first lap maps C1 and the north corridor while the pose drifts (the odometry's random error
+# where nothing observes the along-corridor direction, a slow heading walk that noisy maps
+# carry), there is no loop closure, and the second lap localizes against that bent map
+# (lap 2 ≈ lap 1 on every seed). Strict: a seed that reaches the target fails its xfail.
+NOT_MET = "issue 3 target not met for this seed: 0.071 / 0.051 m RMSE (seeds 2 / 3, see above)"
 
 
-@pytest.mark.xfail(reason=NOT_MET, strict=True)
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize(
+    "seed",
+    [
+        0,
+        1,
+        pytest.param(2, marks=pytest.mark.xfail(reason=NOT_MET, strict=True)),
+        pytest.param(3, marks=pytest.mark.xfail(reason=NOT_MET, strict=True)),
+    ],
+)
 def test_scripted_drive_keeps_position_rmse_within_5cm(lirmm: World, seed: int) -> None:
     err, err_odom, statuses = drive(lirmm, seed)
     assert rmse(err) <= 0.05

@@ -11,7 +11,12 @@ from hypothesis import strategies as st
 from localization_helpers import map_from_scan, moved_world, world_of
 
 from bsplam.geometry.se2 import Pose, wrap_angle
-from bsplam.localization.localizer import LocalizationStatus, Localizer, correct
+from bsplam.localization.localizer import (
+    LocalizationStatus,
+    Localizer,
+    LocalizerParams,
+    correct,
+)
 from bsplam.mapping.association import AssociationParams
 from bsplam.mapping.curvemap import CurveMap
 from bsplam.mapping.fitting import extract_curves
@@ -226,14 +231,34 @@ def test_localizer_composes_odometry_onto_its_pose_and_corrects(lirmm_laser: Las
     for _ in range(5):
         true = true.compose(step)
         scan = lirmm_laser.scan(true)
-        prev = loc.pose
+        expected = loc.pose.compose(loc.odometry_scale.apply(step.compose(drift)))
         res = loc.update(step.compose(drift), scan, curve_map, extract_curves(scan))
-        assert res.predicted == prev.compose(step.compose(drift))
+        assert res.predicted == expected  # the odometry, rescaled by its estimated scale
         assert loc.pose == res.pose
         assert pose_error(res.pose, true)[0] < 0.01
     empty = Localizer(pose=Pose(1.0, 1.0, 0.0))
     res = empty.update(step, lirmm_laser.scan(true), CurveMap(), [])
     assert res.pose == Pose(1.0, 1.0, 0.0).compose(step)
+
+
+@pytest.mark.parametrize("calibrate", [False, True])
+def test_odometry_scale_is_estimated_only_when_asked(lirmm_laser: Laser, calibrate: bool) -> None:
+    true0 = STRUCTURED[0]
+    curve_map = map_from_scan(lirmm_laser, true0)
+    loc = Localizer(LocalizerParams(calibrate_odometry=calibrate), pose=true0)
+    step = Pose(0.1, 0.0, 0.05)
+    true = true0
+    for _ in range(5):  # the odometry reads 10 % long
+        true = true.compose(step)
+        scan = lirmm_laser.scan(true)
+        loc.update(Pose(0.11, 0.0, 0.05), scan, curve_map, extract_curves(scan))
+        assert pose_error(loc.pose, true)[0] < 0.01
+    if calibrate:  # 4 tracked updates (the first starts from a pose set from outside)
+        assert loc.odometry_scale.read == pytest.approx(0.44)
+        assert loc.odometry_scale.moved == pytest.approx(0.4, abs=0.01)
+        assert loc.odometry_scale.scale < 0.99
+    else:
+        assert loc.odometry_scale.scale == 1.0
 
 
 @pytest.mark.parametrize("along", [-0.25, 0.1, 0.25])

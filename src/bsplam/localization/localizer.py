@@ -2,7 +2,8 @@
 
 One verb, `Localizer.update(odom_delta, scan, curve_map, observed)`, and one piece of state, the
 pose in the map frame. Each update:
-1. predicts by composing the odometric increment (Δx, Δy, Δθ) onto the last pose;
+1. predicts by composing the odometric increment (Δx, Δy, Δθ) onto the last pose (optionally
+   with its distance scale calibrated online, `odometry_calibration`);
 2. corrects it the paper's way: the observed curves, put in the map frame at the prediction, are
    associated with the map curves (`CurveMap.associate`); eq. 3 gives e_θ* and eq. 4–5 e_x*, e_y*
    over the matches' corresponding points (`align_graphs`, c_ij = segment length), repeated while
@@ -26,6 +27,7 @@ from bsplam.geometry.alignment import align_graphs
 from bsplam.geometry.curve import Curve
 from bsplam.geometry.se2 import Pose
 from bsplam.localization.curve_index import CurveIndex
+from bsplam.localization.odometry_calibration import OdometryScale
 from bsplam.localization.refine import (
     DEGENERATE_RATIO,
     END_WEIGHT,
@@ -159,6 +161,9 @@ class LocalizerParams:
     )
     coarse_iterations: int = COARSE_ITERATIONS
     min_agreement: float = MIN_AGREEMENT
+    calibrate_odometry: bool = False  # rescale the odometry by its online-estimated distance
+    # scale (`OdometryScale`); off by default: on, the full `bsplam run` at seed 0 took other
+    # paths and lost office (ATE 0.014 -> 0.140 m) and lirmm (0.089 -> 0.113 m), see the drive test
 
 
 class MapView:
@@ -393,13 +398,18 @@ class Localizer:
         self.pose = Pose.identity() if pose is None else pose
         self._view: MapView | None = None  # memo of the indexed map curves, not state
         self.travelled = 0.0  # [m] odometric distance since the last accepted correction
+        self.odometry_scale = OdometryScale()  # the odometry's distance scale, estimated online
+        self._tracked: Pose | None = None  # the pose the last update left (None: set from outside)
 
     def update(
         self, odom_delta: Pose, scan: Scan, curve_map: CurveMap, observed: Sequence[Curve]
     ) -> LocalizationResult:
-        """Predict by `odom_delta` (robot frame), correct with `scan` and its curves `observed`
-        (robot frame) against `curve_map` (map frame); the new pose becomes the state."""
-        predicted = self.pose.compose(odom_delta)
+        """Predict by `odom_delta` (robot frame; with `params.calibrate_odometry` its translation
+        rescaled by `odometry_scale`, which this update then refines), correct with `scan` and
+        its curves `observed` (robot frame) against `curve_map` (map frame); the new pose becomes
+        the state."""
+        before = self.pose
+        predicted = before.compose(self.odometry_scale.apply(odom_delta))
         curves = curve_map.curves
         if self._view is None or not self._view.same_curves(curves):
             self._view = MapView(curves, self._view)
@@ -409,5 +419,11 @@ class Localizer:
         )
         if result.quality.corrected:
             self.travelled = 0.0
-        self.pose = result.pose
+        if (
+            self.params.calibrate_odometry
+            and before is self._tracked
+            and result.quality.status is not LocalizationStatus.NO_MAP
+        ):
+            self.odometry_scale.observe(odom_delta, before, result.pose, predicted)
+        self.pose = self._tracked = result.pose
         return result
