@@ -207,3 +207,24 @@ def test_a_union_that_misses_its_samples_is_refused() -> None:
     near = CurveSamples.of(_line(1.0, 3.0, 0.01))
     joined = union_fit(wall, 1.0, near, 1.0, MapParams())
     assert joined is not None and abs(joined.length - 3.0) < 0.01
+
+
+def _arc(radius: float, a0: float, a1: float, bump: float = 0.0) -> Curve:
+    """An arc of `radius` [m] about the origin from angle a0 to a1 [rad], its last 0.3 m pushed
+    out by `bump` [m] (rising linearly: a hooked cut end)."""
+    a = np.linspace(a0, a1, 200)
+    past = np.clip((a - (a1 - 0.3 / radius)) * radius / 0.3, 0.0, None)
+    r = radius + bump * past
+    return fit_points(np.column_stack([r * np.cos(a), r * np.sin(a)]), 0.005)
+
+
+def test_an_extension_past_a_cut_end_redraws_it_not_the_wall() -> None:
+    # a curved wall seen many times (weight 20) whose cut end hooks out by 4 cm, then one view
+    # running on past that end: the union follows the view there, and keeps the wall before it
+    base = CurveSamples.of(_arc(6.0, 0.0, 0.5, bump=0.04))
+    view = CurveSamples.of(_arc(6.0, 0.35, 0.75))
+    joined = union_fit(base, 20.0, view, 1.0, MapParams())
+    assert joined is not None
+    r = np.hypot(*joined.sample(0.02).T)
+    assert np.abs(r - 6.0).max() < 0.01
+    assert abs(joined.length - 6.0 * 0.75) < 0.05

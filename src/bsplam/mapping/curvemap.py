@@ -6,8 +6,11 @@
   associated with tight thresholds, the end test lenient. A matched observation extends its map
   curve: both curves are sampled, the observation's samples are ordered along the map curve by
   their projection (by their own arc length past its ends, while they keep its direction), and one
-  cubic is fitted to the union, the map curve weighted by the observations it already holds. A
-  real end of either curve ends the union: the other's samples beyond it are dropped (so a distant
+  cubic is fitted to the union, the map curve weighted by the observations it already holds; the
+  last `END_REDRAW_M` of a cut end the observation runs past is redrawn from the observation (a
+  cut end is one far view's least determined stretch: frozen at the curve's weight, each extension
+  of a curved wall added its end effect, a hook the pose then followed), though it still vetoes
+  a union that misses it. A real end of either curve ends the union: the other's samples beyond it are dropped (so a distant
   view that rounded a corner is cut back when a closer one sees the corner). An unmatched
   observation is added. Map curves that come to overlap (one wall grown from both sides, or
   bridged by an observation) pass the merge test and are merged the same way: one wall, one curve.
@@ -51,6 +54,8 @@ UNION_MAX_RMS_M = 3.0 * UNION_SIGMA_M  # [m] a union missing its samples by more
 END_SIGMA_FRACTION = 0.2  # a real end sample weighs 5× more: corners and wall ends stay put
 EXTEND_MAX_TURN = math.radians(30.0)  # [rad] past a map curve's end, an observation extends it
 # while its direction stays this close to the curve's end direction (a corner turns ≥ 40°)
+END_REDRAW_M = 0.5  # [m] a cut end's stretch an observation running past it redraws (about the
+# span of a cubic's end effect at KNOT_SPACING_M)
 END_OVERRULE_M = 0.3  # [m] a curve running on straight (within EXTEND_MAX_TURN) this far past the
 # other's real end shows that end false (a wall end seen past a grazing, distant view): it extends
 # the union there; a shorter run past it is the rounding of a corner or noise and is cut back
@@ -333,6 +338,8 @@ def union_fit(
         other, keep_o & (pos > base.s[-1] + tol), base.tangents[-1], pos
     ):
         keep_o &= pos <= base.s[-1] + tol
+    redrawn = keep_b & ~_redrawn_ends(base, pos, keep_o, tol)
+    keep_b &= ~redrawn
     u = np.concatenate([base.s[keep_b], pos[keep_o]])
     pts = np.concatenate([base.points[keep_b], other.points[keep_o]])
     sig = np.concatenate(
@@ -345,7 +352,9 @@ def union_fit(
         t, P = fit_spline(u - u[0], pts, sig, params.knot_spacing_m)
     except np.linalg.LinAlgError:  # samples piled on a few parameters (a view end-on): no union
         return None
-    miss = spline_points(t, P, u - u[0]) - pts
+    # the redrawn end still vetoes a union that misses it (another wall taken for the extension)
+    u_all = np.concatenate([u, np.clip(base.s[redrawn], u[0], u[-1])])
+    miss = spline_points(t, P, u_all - u[0]) - np.concatenate([pts, base.points[redrawn]])
     if math.sqrt(float(np.mean(np.sum(miss * miss, axis=1)))) > UNION_MAX_RMS_M:
         return None
     ub, uo = base.s[keep_b], pos[keep_o]
@@ -354,6 +363,26 @@ def union_fit(
     start = _end_flag(_reach(ub, 0), _reach(uo, 0), flags_b[0], flags_o[0], tol)
     end = _end_flag(_reach(ub, 1), _reach(uo, 1), flags_b[1], flags_o[1], tol)
     return Curve(DEGREE, t, P, start, end)
+
+
+def _redrawn_ends(
+    base: CurveSamples, pos: np.ndarray, keep_o: np.ndarray, tol: float
+) -> np.ndarray:
+    """Mask of base's samples to keep: all but the last `END_REDRAW_M` at each cut end of base
+    that the other curve runs past (by more than `tol` [m]) and covers. A cubic's cut end is its
+    least determined stretch (one view's far, noisy end, fitted from one side), and a curve's
+    weight is that of its best-seen part: kept, it would set at that weight and each extension
+    would add its end's error to the wall (on a curved wall: a hook the pose then follows)."""
+    keep = np.ones(len(base.s), dtype=bool)
+    length = float(base.s[-1])
+    if length <= 2.0 * END_REDRAW_M or not np.any(keep_o):
+        return keep
+    u = pos[keep_o]
+    if not base.curve.start_is_end and u.min() < -tol and u.max() > END_REDRAW_M:
+        keep &= base.s >= END_REDRAW_M
+    if not base.curve.end_is_end and u.max() > length + tol and u.min() < length - END_REDRAW_M:
+        keep &= base.s <= length - END_REDRAW_M
+    return keep
 
 
 def _reach(u: np.ndarray, end: int) -> float:
