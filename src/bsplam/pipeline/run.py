@@ -269,7 +269,11 @@ class SplamRun:
 
     def _explore(self, pose: Pose, scan: Scan, observed: list[Curve], quality):  # noqa: ANN001, ANN202
         decision = self.explorer.step(pose, scan, self._bumped)
-        if decision.integrate_scan or self._is_keyframe(pose, quality):
+        # a scan the map contradicts at this pose (correction refused: a kidnap, a wrong basin) is
+        # not mapped there, even at a new SRT node: mapped, it would agree with the next scans
+        # and hide the kidnap the detector needs three such scans in a row to see
+        refused = quality is not None and not quality.corrected and not quality.nothing_to_match
+        if not refused and (decision.integrate_scan or self._is_keyframe(pose, quality)):
             self.curve_map.integrate([c.transformed(pose) for c in observed])
             self.keyframes.append((self.step, self.frame, pose, scan))
             self._last_key = pose
