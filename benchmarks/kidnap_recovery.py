@@ -77,6 +77,7 @@ def row_of(world: str, seed: int, m: dict) -> dict:
             pose_error_m=k["pose_error_m"],
             heading_error_rad=k["heading_error_rad"],
             unresolvable=k.get("unresolvable", False),
+            searches=k.get("searches", {}),
         )
     return out
 

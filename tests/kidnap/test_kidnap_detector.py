@@ -10,11 +10,13 @@ import pytest
 from bsplam.geometry.se2 import Pose
 from bsplam.kidnap.detector import (
     CONFIRM_SCANS,
+    JUMP_M,
     JUMP_RAD,
     UNREACHABLE_EVENTS,
     UNREACHABLE_WINDOW_STEPS,
     KidnapDetector,
     does_not_associate,
+    view_contradicted,
 )
 
 
@@ -28,6 +30,7 @@ class Q:
     n_matched_curves: int = 3
     inlier_share: float = 0.8
     map_agreement: float = 0.95
+    map_tested: int = 100
 
 
 GOOD = Q()
@@ -182,3 +185,52 @@ def test_a_rejected_fit_in_an_agreeing_view_is_no_kidnap() -> None:
     refused = Q(corrected=False, n_matched_curves=2, inlier_share=0.49, map_agreement=0.97)
     assert not does_not_associate(refused)
     assert run([GOOD] * 5 + [refused] * 10) == []
+
+
+LOOK_ALIKE = Q(n_matched_curves=4, inlier_share=0.98, map_agreement=0.55)  # lirmm, kidnapped into
+# a parallel corridor: every point on mapped walls, but the beams go through half the map in view
+
+
+def test_a_view_that_contradicts_the_map_right_after_tracking_is_a_kidnap() -> None:
+    assert view_contradicted(LOOK_ALIKE) and not does_not_associate(LOOK_ALIKE)
+    assert run([GOOD] * 5 + [LOOK_ALIKE] * 10) == [5 + CONFIRM_SCANS - 1]
+    # it also carries on a run begun by scans that associate nothing
+    assert run([GOOD] * 5 + [LOST] * 2 + [LOOK_ALIKE] * 3) == [5 + CONFIRM_SCANS - 1]
+    # too little of the map tested, or a single curve: no say
+    assert not view_contradicted(replace(LOOK_ALIKE, map_tested=20))
+    assert not view_contradicted(replace(LOOK_ALIKE, n_observed_curves=1))
+
+
+def test_a_slow_slide_of_the_agreement_is_no_kidnap() -> None:
+    """A drifting estimate loses the map's agreement scan by scan: no jump from an agreeing view."""
+    slide = [replace(GOOD, map_agreement=a) for a in (0.9, 0.85, 0.78, 0.72, 0.66, 0.6, 0.5, 0.4)]
+    assert run([GOOD] * 5 + slide + [replace(GOOD, map_agreement=0.4)] * 10) == []
+
+
+def test_a_snap_of_the_estimate_onto_a_good_fit_is_no_kidnap() -> None:
+    """The localization jumps 0.37 m onto nearby look-alike walls (the view contradicted) and back:
+    the estimate moved, not the robot."""
+    det = KidnapDetector()
+    for _ in range(5):
+        assert not det.update(GOOD, correction=Pose(0.005, 0.0, 0.0))
+    snapped = replace(LOOK_ALIKE, map_agreement=0.68, inlier_share=0.89)
+    assert not det.update(snapped, correction=Pose(JUMP_M + 0.07, 0.0, 0.0))
+    assert not any(det.update(snapped, correction=Pose(0.002, 0.0, 0.0)) for _ in range(5))
+
+
+def test_a_jump_of_the_position_onto_a_poor_fit_begins_a_kidnap() -> None:
+    """office: the first scan after the kidnap pulled the estimate 0.49 m onto 41 % of the points
+    (neither tracking nor lost); then the corrections were refused."""
+    grabbed = Q(n_matched_curves=3, inlier_share=0.41, map_agreement=0.9)
+    refused = Q(corrected=False, n_matched_curves=3, inlier_share=0.47, map_agreement=0.58)
+    still = Pose(0.005, 0.0, 0.0)
+
+    def feed(jump: float) -> list[int]:
+        det = KidnapDetector()
+        out = [det.update(GOOD, correction=still) for _ in range(5)]
+        out.append(det.update(grabbed, correction=Pose(jump, 0.0, 0.0)))
+        out += [det.update(refused, correction=Pose.identity()) for _ in range(5)]
+        return [i for i, d in enumerate(out) if d]
+
+    assert feed(JUMP_M + 0.19) == [5 + CONFIRM_SCANS - 1]
+    assert feed(0.02) == []  # without the jump the run of refusals began after no tracking scan

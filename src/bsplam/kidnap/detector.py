@@ -22,13 +22,24 @@ Beyond the paper, so that full runs without a kidnap never trip it:
   look-alike kidnap logged;
 - no curve paired is no kidnap while the beams confirm most of the map in view;
 - a few curves paired by chance (a fresh place has look-alike wall pieces) still do not associate
-  when most points lie off the map and the beams contradict much of the map in view.
+  when most points lie off the map and the beams contradict much of the map in view;
+- the view contradicts the map (`view_contradicted`): the scan fits some map walls (a parallel
+  corridor, a look-alike room) but its beams pass through much of the rest of the map in view.
+  It counts as a non-associating scan only inside a run begun right after a tracking scan whose
+  view agreed (a jump of the agreement, not a slow slide of a drifting estimate), and it begins
+  such a run only when the correction stayed small: a snap of the estimate onto look-alike walls
+  nearby also contradicts the view (office, no kidnap: 0.37 m, 0.68-0.71 for 3 scans, then back),
+  but there the estimate moved, not the robot;
+- a correction that moves the position more than `JUMP_M` in one step from tracking and does not
+  land on a tracking fit is the first non-associating scan of a run (the localization grabbing
+  the nearest look-alike walls of the old place).
 Never declared in open space (a scan without curves) or with nothing to match against (an empty map,
 no map curve in view): the localization quality says so (`nothing_to_match`).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Protocol
 
 from bsplam.geometry.se2 import Pose
@@ -50,6 +61,15 @@ REJECTED_MAX_INLIERS = 0.5  # a rejected correction with < 50 % of the points on
 # (a rejection with most points on the map is the map disagreeing in part: 0.72-0.99 measured)
 JUMP_RAD = 0.25  # [rad] one-step heading correction that is a kidnap: 0.31-0.83 measured when the
 # localization snapped after kidnaps in twin-wings; ≤ 0.13 over four full runs without one
+CONTRADICTED_VIEW = 0.7  # a corrected scan whose beams confirm < 70 % of the map in view (the rest
+# goes through mapped walls) contradicts the map: 0.50-0.68 measured in the first scans after three
+# kidnaps into look-alike corridors (lirmm, office) that fitted 0.9-1.0 of the points; ...
+CONTRADICTED_MIN_TESTED = 40  # ... judged on ≥ 40 tested map samples (4 m of wall; 49-128 there)
+CONTRADICTED_MIN_CURVES = 2  # ... and ≥ 2 observed curves (one arc sliding along a mapped arc in
+# the curves world contradicts its view without a kidnap)
+JUMP_M = 0.3  # [m] one-step position correction from tracking onto a poor fit: a kidnap sign
+# (0.49 m onto 41 % of the points after an office kidnap; ≤ 0.09 m per step over nine 6000-step
+# runs without one, bar one 0.37-0.43 m snap and back that kept 84-90 % of the points on the map)
 UNREACHABLE_EVENTS = 3  # `parent_unreachable` events while tracking that declare a kidnap, when on
 UNREACHABLE_WINDOW_STEPS = 600  # ... within 60 s (the robot tries the next ancestor in between)
 
@@ -67,6 +87,7 @@ class QualityLike(Protocol):
     n_matched_curves: int
     inlier_share: float
     map_agreement: float  # share of the map in view the beams confirm (NaN: none tested)
+    map_tested: int  # map samples in view the beams confirm or contradict
 
 
 def does_not_associate(q: QualityLike) -> bool:
@@ -81,6 +102,17 @@ def does_not_associate(q: QualityLike) -> bool:
     rejected = not q.corrected and q.inlier_share < REJECTED_MAX_INLIERS
     return rejected and not q.map_agreement >= AGREEING_VIEW  # a rejection in an agreeing view:
     # the fit failed, not the place (twin-wings seed 2: 0.49 of the points, 0.96-0.98 agreement)
+
+
+def view_contradicted(q: QualityLike) -> bool:
+    """True when a corrected scan's beams go through much of the map in view: the scan fits some
+    walls, but not the place the map has there."""
+    return (
+        q.corrected
+        and q.n_observed_curves >= CONTRADICTED_MIN_CURVES
+        and q.map_tested >= CONTRADICTED_MIN_TESTED
+        and q.map_agreement < CONTRADICTED_VIEW
+    )
 
 
 def tracks(q: QualityLike) -> bool:
@@ -109,6 +141,7 @@ class KidnapDetector:
         self.suspect_count = 0  # consecutive non-associating scans so far
         self._armed = False  # the current run of bad scans began right after a tracking scan
         self._tracking = False  # the last localized scan tracked the map
+        self._agreeing = False  # ... and its beams confirmed the map in view
         self._step = 0
         self._unreachable: list[int] = []  # steps of `parent_unreachable` events while tracking
 
@@ -133,16 +166,24 @@ class KidnapDetector:
             return self._declare()
         if quality is None:
             return False
-        if does_not_associate(quality):
+        moved = correction is not None and math.hypot(correction.x, correction.y) > JUMP_M
+        lost = does_not_associate(quality) or (moved and self._tracking and not tracks(quality))
+        # a contradicted view begins a run only where the estimate stayed put: after a jump of
+        # the estimate onto a good fit, the localization moved, not the robot
+        contradicted = view_contradicted(quality) and (
+            self.suspect_count > 0 or (self._agreeing and not moved)
+        )
+        if lost or contradicted:
             if self.suspect_count == 0:
-                self._armed = self._tracking
+                self._armed = self._tracking if lost else self._agreeing
             self.suspect_count += 1
-            self._tracking = False
+            self._tracking = self._agreeing = False
             if self._armed and self.suspect_count >= self.confirm_scans:
                 return self._declare()
             return False
         self.suspect_count = 0
         self._tracking = tracks(quality)
+        self._agreeing = self._tracking and not quality.map_agreement < AGREEING_VIEW
         return False
 
     def _unreachable_repeated(self, needed: int) -> bool:
@@ -155,6 +196,6 @@ class KidnapDetector:
     def _declare(self) -> bool:
         self.suspect_count = 0
         self._armed = False
-        self._tracking = False
+        self._tracking = self._agreeing = False
         self._unreachable = []
         return True

@@ -60,6 +60,7 @@ class KidnapRecord:
     pose_error_m: float | None = None
     heading_error_rad: float | None = None
     unresolvable: bool = False
+    searches: dict[str, int] = field(default_factory=dict)  # relocalization outcome → count
 
 
 @dataclass
@@ -133,6 +134,7 @@ def run_metrics(r: RunResult) -> dict:
                 "pose_error_m": k.pose_error_m,
                 "heading_error_rad": k.heading_error_rad,
                 **({"unresolvable": True} if k.unresolvable else {}),
+                "searches": dict(k.searches),
             }
             for k in r.kidnaps
         ],
@@ -305,6 +307,9 @@ class SplamRun:
         centers = tree.positions[::-1]
         before = list(self.curve_map.curves)
         reloc = old.relocalize(before, centers, tree)
+        for k in self.kidnaps:
+            if k.detected_step is not None and k.recovered_step is None:
+                k.searches[reloc.status.value] = k.searches.get(reloc.status.value, 0) + 1
         if reloc.status is not RecoveryStatus.RECOVERED:
             return
         T = reloc.transform
