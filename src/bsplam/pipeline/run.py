@@ -271,7 +271,9 @@ class SplamRun:
 
     def _explore(self, pose: Pose, scan: Scan, observed: list[Curve], quality):  # noqa: ANN001, ANN202
         decision = self.explorer.step(pose, scan, self._bumped)
-        if decision.integrate_scan or self._is_keyframe(pose, quality):
+        suspect = self.detector.suspect_count > 0  # a kidnap may be under way: the pose is not
+        # trusted, and a scan put in the map at it would leave there walls of another place
+        if (decision.integrate_scan or self._is_keyframe(pose, quality)) and not suspect:
             self.curve_map.integrate([c.transformed(pose) for c in observed])
             self.keyframes.append((self.step, self.frame, pose, scan))
             self._last_key = pose
