@@ -141,6 +141,42 @@ def test_kidnap_is_detected_and_recovered(tmp_path: Path) -> None:
     assert (tmp_path / "figures" / "kidnap.png").exists()
 
 
+def test_the_map_kept_aside_has_no_scan_taken_after_the_kidnap(tmp_path: Path) -> None:
+    """Every step a map update (so some fall between the kidnap and its declaration): the old map
+    kept aside is the map as it was before the kidnap, and the keyframes after it leave."""
+    from bsplam.pipeline.run import RunOptions, SplamRun
+    from bsplam.sim.world import Kidnap
+
+    world = load_world(str(WORLD))
+    to = world.start.compose(Pose(0.5, 0.0, math.pi / 2))
+    seen: dict[int, tuple] = {}
+
+    class EveryStep(SplamRun):
+        def _is_keyframe(self, pose, quality) -> bool:  # noqa: ANN001
+            return True
+
+        def _watch_kidnap(self, step, quality, parent_unreachable) -> None:  # noqa: ANN001
+            seen[step] = self.curve_map.curves
+            super()._watch_kidnap(step, quality, parent_unreachable)
+
+    run = EveryStep(world, RunOptions(seed=2, kidnaps=(Kidnap(400, to),), max_steps=404))
+    run.run()
+    (k,) = run.kidnaps
+    assert k.detected_step is not None and k.detected_step > 400  # scans went in meanwhile
+    assert run.old is not None
+    _, old_map, old_frame = run.old
+
+    def same(a: tuple, b: tuple) -> bool:
+        return len(a) == len(b) and all(
+            np.array_equal(x.control_points, y.control_points) and np.array_equal(x.knots, y.knots)
+            for x, y in zip(a, b)
+        )
+
+    assert same(old_map.curves, seen[400])  # the map before the first update after the kidnap
+    assert not same(old_map.curves, seen[k.detected_step])
+    assert all(s < 400 for s, f, *_ in run.keyframes if f == old_frame)
+
+
 def test_a_kidnap_before_anything_distinctive_was_mapped_is_unresolvable(tmp_path: Path) -> None:
     """`STEP:random` at step 3: a free pose drawn from the seed; the map then holds no zone
     signature, so the old map is discarded (the paper) and the kidnap says so."""
