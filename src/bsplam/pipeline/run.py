@@ -10,6 +10,7 @@ only scans, odometry increments and poses, never the truth.
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from collections.abc import Callable
@@ -60,6 +61,7 @@ class KidnapRecord:
     pose_error_m: float | None = None
     heading_error_rad: float | None = None
     unresolvable: bool = False
+    searches: dict[str, int] = field(default_factory=dict)  # relocalization outcome → count
 
 
 @dataclass
@@ -133,6 +135,7 @@ def run_metrics(r: RunResult) -> dict:
                 "pose_error_m": k.pose_error_m,
                 "heading_error_rad": k.heading_error_rad,
                 **({"unresolvable": True} if k.unresolvable else {}),
+                "searches": dict(k.searches),
             }
             for k in r.kidnaps
         ],
@@ -197,6 +200,9 @@ class SplamRun:
         self.kidnap_figures: list[dict] = []
         self._odom_prev = self.robot.odom_pose
         self._last_key: Pose | None = None
+        # (step, copy of the map) taken before the first map update while the detector suspects
+        # a kidnap: the map to keep aside if the kidnap is declared
+        self._before_suspect: tuple[int, CurveMap] | None = None
         self._correction: Pose | None = None  # this step's localization correction (detector)
         self._bumped = False
         self._distance = 0.0
@@ -253,6 +259,11 @@ class SplamRun:
         from bsplam.kidnap.recovery import OldMap
         from bsplam.mapping.curvemap import CurveMap
 
+        if self._before_suspect is not None:  # the scans since the kidnap began, at wrong
+            # poses, leave the map: their walls, of another place, would contradict the right merge
+            since, self.curve_map = self._before_suspect
+            self._before_suspect = None
+            self.keyframes = [kf for kf in self.keyframes if kf[1] != self.frame or kf[0] < since]
         if self.old is None:  # kidnapped again before a recovery: the first old map is kept
             old = OldMap(self.curve_map.curves, self.explorer.tree)
             if old.resolvable:
@@ -273,7 +284,11 @@ class SplamRun:
         # not mapped there, even at a new SRT node: mapped, it would agree with the next scans
         # and hide the kidnap the detector needs three such scans in a row to see
         refused = quality is not None and not quality.corrected and not quality.nothing_to_match
+        if self.detector.suspect_count == 0:
+            self._before_suspect = None
         if not refused and (decision.integrate_scan or self._is_keyframe(pose, quality)):
+            if self.detector.suspect_count > 0 and self._before_suspect is None:
+                self._before_suspect = (self.step, copy.deepcopy(self.curve_map))
             self.curve_map.integrate([c.transformed(pose) for c in observed])
             self.keyframes.append((self.step, self.frame, pose, scan))
             self._last_key = pose
@@ -309,6 +324,9 @@ class SplamRun:
         centers = tree.positions[::-1]
         before = list(self.curve_map.curves)
         reloc = old.relocalize(before, centers, tree)
+        for k in self.kidnaps:
+            if k.detected_step is not None and k.recovered_step is None:
+                k.searches[reloc.status.value] = k.searches.get(reloc.status.value, 0) + 1
         if reloc.status is not RecoveryStatus.RECOVERED:
             return
         T = reloc.transform
