@@ -142,8 +142,10 @@ def test_kidnap_is_detected_and_recovered(tmp_path: Path) -> None:
 
 
 def test_the_map_kept_aside_has_no_scan_taken_after_the_kidnap(tmp_path: Path) -> None:
-    """Every step a map update (so some fall between the kidnap and its declaration): the old map
-    kept aside is the map as it was before the kidnap, and the keyframes after it leave."""
+    """Every step a map update where the run allows one: the scans the detector suspects, from
+    the kidnap to its declaration, are not mapped, so the old map kept aside is the map as it was
+    before the kidnap and holds no keyframe taken after it. Fails if suspect scans are mapped (at
+    every-step updates the kidnapped scan then agrees with the next ones: never declared)."""
     from bsplam.pipeline.run import RunOptions, SplamRun
     from bsplam.sim.world import Kidnap
 
@@ -162,7 +164,7 @@ def test_the_map_kept_aside_has_no_scan_taken_after_the_kidnap(tmp_path: Path) -
     run = EveryStep(world, RunOptions(seed=2, kidnaps=(Kidnap(400, to),), max_steps=404))
     run.run()
     (k,) = run.kidnaps
-    assert k.detected_step is not None and k.detected_step > 400  # scans went in meanwhile
+    assert k.detected_step is not None and k.detected_step > 400  # steps passed meanwhile
     assert run.old is not None
     _, old_map, old_frame = run.old
 
@@ -172,8 +174,9 @@ def test_the_map_kept_aside_has_no_scan_taken_after_the_kidnap(tmp_path: Path) -
             for x, y in zip(a, b)
         )
 
+    assert not same(seen[399], seen[400])  # the run maps every step before the kidnap
     assert same(old_map.curves, seen[400])  # the map before the first update after the kidnap
-    assert not same(old_map.curves, seen[k.detected_step])
+    assert same(old_map.curves, seen[k.detected_step])
     assert all(s < 400 for s, f, *_ in run.keyframes if f == old_frame)
 
 

@@ -10,7 +10,6 @@ only scans, odometry increments and poses, never the truth.
 
 from __future__ import annotations
 
-import copy
 import math
 import time
 from collections.abc import Callable
@@ -200,9 +199,6 @@ class SplamRun:
         self.kidnap_figures: list[dict] = []
         self._odom_prev = self.robot.odom_pose
         self._last_key: Pose | None = None
-        # (step, copy of the map) taken before the first map update while the detector suspects
-        # a kidnap: the map to keep aside if the kidnap is declared
-        self._before_suspect: tuple[int, CurveMap] | None = None
         self._correction: Pose | None = None  # this step's localization correction (detector)
         self._bumped = False
         self._distance = 0.0
@@ -259,11 +255,6 @@ class SplamRun:
         from bsplam.kidnap.recovery import OldMap
         from bsplam.mapping.curvemap import CurveMap
 
-        if self._before_suspect is not None:  # the scans since the kidnap began, at wrong
-            # poses, leave the map: their walls, of another place, would contradict the right merge
-            since, self.curve_map = self._before_suspect
-            self._before_suspect = None
-            self.keyframes = [kf for kf in self.keyframes if kf[1] != self.frame or kf[0] < since]
         if self.old is None:  # kidnapped again before a recovery: the first old map is kept
             old = OldMap(self.curve_map.curves, self.explorer.tree)
             if old.resolvable:
@@ -280,15 +271,15 @@ class SplamRun:
 
     def _explore(self, pose: Pose, scan: Scan, observed: list[Curve], quality):  # noqa: ANN001, ANN202
         decision = self.explorer.step(pose, scan, self._bumped)
-        # a scan the map contradicts at this pose (correction refused: a kidnap, a wrong basin) is
-        # not mapped there, even at a new SRT node: mapped, it would agree with the next scans
-        # and hide the kidnap the detector needs three such scans in a row to see
+        # a scan the map contradicts at this pose (correction refused: a kidnap, a wrong basin),
+        # or taken while the detector suspects a kidnap, is not mapped, even at a new SRT node:
+        # mapped, its walls of another place would agree with the next scans (and hide the kidnap
+        # the detector needs a few such scans in a row to see), then contradict the right merge
         refused = quality is not None and not quality.corrected and not quality.nothing_to_match
-        if self.detector.suspect_count == 0:
-            self._before_suspect = None
-        if not refused and (decision.integrate_scan or self._is_keyframe(pose, quality)):
-            if self.detector.suspect_count > 0 and self._before_suspect is None:
-                self._before_suspect = (self.step, copy.deepcopy(self.curve_map))
+        suspect = self.detector.suspect_count > 0
+        if not (refused or suspect) and (
+            decision.integrate_scan or self._is_keyframe(pose, quality)
+        ):
             self.curve_map.integrate([c.transformed(pose) for c in observed])
             self.keyframes.append((self.step, self.frame, pose, scan))
             self._last_key = pose
