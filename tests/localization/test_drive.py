@@ -1,4 +1,4 @@
-"""The simulated target of issue 3 (met for seeds 0 and 1, not yet for 2 and 3, see NOT_MET): a
+"""The simulated target of issue 3 (met for seeds 0, 1 and 3, not yet for 2, see NOT_MET): a
 scripted drive through lirmm, mapping as it goes, within 5 cm RMSE.
 
 The robot drives a fixed control sequence (turns in place, straight legs) twice around the west
@@ -97,26 +97,21 @@ def rmse(e: np.ndarray) -> float:
     return math.sqrt(float(np.mean(e**2)))
 
 
-# Issue 3's target, met for seeds 0 and 1 only. With the odometry's distance scale calibrated
-# online (`LocalizerParams.calibrate_odometry`: the simulated wheels read 1 % long, and along the
-# featureless stretches the pose follows them) the RMSE over two true laps is 0.028 / 0.041 /
-# 0.071 / 0.051 m for seeds 0-3 (0.055 / 0.032 / 0.049 / 0.085 for seeds 4-7; without the
-# calibration 0.065 / 0.088 / 0.124 / 0.052, 0.072 / 0.042 / 0.046 / 0.085). What is left: the
-# first lap maps C1 and the north corridor while the pose drifts (the odometry's random error
-# where nothing observes the along-corridor direction, a slow heading walk that noisy maps
-# carry), there is no loop closure, and the second lap localizes against that bent map
-# (lap 2 ≈ lap 1 on every seed). Strict: a seed that reaches the target fails its xfail.
-NOT_MET = "issue 3 target not met for this seed: 0.071 / 0.051 m RMSE (seeds 2 / 3, see above)"
+# Issue 3's target, met for seeds 0, 1 and 3, not for 2. With the odometry's distance scale
+# calibrated online (`LocalizerParams.calibrate_odometry`: the simulated wheels read 1 % long, and
+# along the featureless stretches the pose follows them) and the curve map's cut-end redraw, the
+# RMSE over two true laps is 0.029 / 0.037 / 0.082 / 0.032 m for seeds 0-3 (0.057 / 0.036 /
+# 0.068 / 0.088 for seeds 4-7; dead reckoning 1.38 / 0.86 / 0.42 / 1.61, 0.78 / 0.61 / 0.97 /
+# 0.67 m). What is left: the first lap maps C1 and the north corridor while the pose drifts (the
+# odometry's random error where nothing observes the along-corridor direction, a slow heading walk
+# that noisy maps carry), there is no loop closure, and the second lap localizes against that bent
+# map. Strict: a seed that reaches the target fails its xfail.
+NOT_MET = "issue 3 target not met for this seed: 0.082 m RMSE (seed 2, see above)"
 
 
 @pytest.mark.parametrize(
     "seed",
-    [
-        0,
-        1,
-        pytest.param(2, marks=pytest.mark.xfail(reason=NOT_MET, strict=True)),
-        pytest.param(3, marks=pytest.mark.xfail(reason=NOT_MET, strict=True)),
-    ],
+    [0, 1, pytest.param(2, marks=pytest.mark.xfail(reason=NOT_MET, strict=True)), 3],
 )
 def test_scripted_drive_keeps_position_rmse_within_5cm(lirmm: World, seed: int) -> None:
     err, err_odom, statuses = drive(lirmm, seed)
