@@ -285,8 +285,10 @@ def test_sigterm_stops_a_pool_sweep_keeping_finished_runs_and_leaving_no_tempora
 
 def test_ctrl_c_stops_a_sweep_on_the_embedded_cluster_with_exit_code_130(tmp_path):
     """A terminal's Ctrl-C (SIGINT to the whole process group, the workers included) during a
-    `bsplam sweep` of real runs."""
-    args = [BSPLAM, "sweep", "--worlds", "office", "--seeds", "1-4", "--max-steps", "60",
+    `bsplam sweep` of real runs, 400 steps each: seconds pass between the first run's end and
+    the last's, so the Ctrl-C lands mid-sweep on a loaded machine too (at 60 steps the sweep
+    sometimes ended first, exit 0)."""
+    args = [BSPLAM, "sweep", "--worlds", "office", "--seeds", "1-4", "--max-steps", "400",
             "--workers", "1", "--out", str(tmp_path)]  # fmt: skip
     proc = subprocess.Popen(
         args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
