@@ -162,8 +162,8 @@ class LocalizerParams:
     coarse_iterations: int = COARSE_ITERATIONS
     min_agreement: float = MIN_AGREEMENT
     calibrate_odometry: bool = False  # rescale the odometry by its online-estimated distance
-    # scale (`OdometryScale`); off by default: on, the full `bsplam run` at seed 0 took other
-    # paths and lost office (ATE 0.014 -> 0.140 m) and lirmm (0.089 -> 0.113 m), see the drive test
+    # scale (`OdometryScale`); off by default: on, full `bsplam run`s took other paths, better in 6
+    # of 9 runs but office seed 0 lost (ATE 0.016 -> 0.140 m, 3 collisions); see the drive test
 
 
 class MapView:
@@ -409,7 +409,10 @@ class Localizer:
         its curves `observed` (robot frame) against `curve_map` (map frame); the new pose becomes
         the state."""
         before = self.pose
-        predicted = before.compose(self.odometry_scale.apply(odom_delta))
+        calibrate = self.params.calibrate_odometry
+        predicted = before.compose(
+            self.odometry_scale.apply(odom_delta) if calibrate else odom_delta
+        )
         curves = curve_map.curves
         if self._view is None or not self._view.same_curves(curves):
             self._view = MapView(curves, self._view)
@@ -420,7 +423,7 @@ class Localizer:
         if result.quality.corrected:
             self.travelled = 0.0
         if (
-            self.params.calibrate_odometry
+            calibrate
             and before is self._tracked
             and result.quality.status is not LocalizationStatus.NO_MAP
         ):

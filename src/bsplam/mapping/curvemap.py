@@ -10,10 +10,11 @@
   last `END_REDRAW_M` of a cut end the observation runs past is redrawn from the observation (a
   cut end is one far view's least determined stretch: frozen at the curve's weight, each extension
   of a curved wall added its end effect, a hook the pose then followed), though it still vetoes
-  a union that misses it. A real end of either curve ends the union: the other's samples beyond it are dropped (so a distant
-  view that rounded a corner is cut back when a closer one sees the corner). An unmatched
-  observation is added. Map curves that come to overlap (one wall grown from both sides, or
-  bridged by an observation) pass the merge test and are merged the same way: one wall, one curve.
+  a union that misses it. A real end of either curve ends the union: the other's samples beyond
+  it are dropped (so a distant view that rounded a corner is cut back when a closer one sees the
+  corner). An unmatched observation is added. Map curves that come to overlap (one wall grown
+  from both sides, or bridged by an observation) pass the merge test and are merged the same way:
+  one wall, one curve.
 - End flags on extension: where one curve reaches past the other by more than `end_merge_tol_m`,
   the outer one's flag holds (a real end the map thought a cut, or a cut now seen to continue);
   where both end together, the end is real if either saw it real.
@@ -338,7 +339,7 @@ def union_fit(
         other, keep_o & (pos > base.s[-1] + tol), base.tangents[-1], pos
     ):
         keep_o &= pos <= base.s[-1] + tol
-    redrawn = keep_b & ~_redrawn_ends(base, pos, keep_o, tol)
+    redrawn = keep_b & _redrawn_ends(base, pos, keep_o, tol)
     keep_b &= ~redrawn
     u = np.concatenate([base.s[keep_b], pos[keep_o]])
     pts = np.concatenate([base.points[keep_b], other.points[keep_o]])
@@ -368,21 +369,21 @@ def union_fit(
 def _redrawn_ends(
     base: CurveSamples, pos: np.ndarray, keep_o: np.ndarray, tol: float
 ) -> np.ndarray:
-    """Mask of base's samples to keep: all but the last `END_REDRAW_M` at each cut end of base
-    that the other curve runs past (by more than `tol` [m]) and covers. A cubic's cut end is its
+    """Mask of base's samples to redraw: the last `END_REDRAW_M` at each cut end of base that the
+    other curve runs past (by more than `tol` [m]) and covers. A cubic's cut end is its
     least determined stretch (one view's far, noisy end, fitted from one side), and a curve's
     weight is that of its best-seen part: kept, it would set at that weight and each extension
     would add its end's error to the wall (on a curved wall: a hook the pose then follows)."""
-    keep = np.ones(len(base.s), dtype=bool)
+    redraw = np.zeros(len(base.s), dtype=bool)
     length = float(base.s[-1])
     if length <= 2.0 * END_REDRAW_M or not np.any(keep_o):
-        return keep
+        return redraw
     u = pos[keep_o]
     if not base.curve.start_is_end and u.min() < -tol and u.max() > END_REDRAW_M:
-        keep &= base.s >= END_REDRAW_M
+        redraw |= base.s < END_REDRAW_M
     if not base.curve.end_is_end and u.max() > length + tol and u.min() < length - END_REDRAW_M:
-        keep &= base.s <= length - END_REDRAW_M
-    return keep
+        redraw |= base.s > length - END_REDRAW_M
+    return redraw
 
 
 def _reach(u: np.ndarray, end: int) -> float:
