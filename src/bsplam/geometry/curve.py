@@ -70,11 +70,14 @@ class Curve:
         k = num / den
         return k if np.ndim(u) else k[0]
 
-    @property
+    @cached_property
     def endpoints(self) -> np.ndarray:
-        """(2, 2): C(u_start), C(u_end)."""
+        """(2, 2): C(u_start), C(u_end) (read-only: computed once, the association reads a map
+        curve's ends for every match)."""
         u0, u1 = self.domain
-        return self.spline(np.array([u0, u1]))
+        ends = self.spline(np.array([u0, u1]))
+        ends.flags.writeable = False
+        return ends
 
     # -- arc length ---------------------------------------------------------------------------
     @cached_property

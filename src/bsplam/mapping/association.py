@@ -267,7 +267,7 @@ def evaluate_overlap(
         return None
     length_obs = float(length_obs)
     d = proj.distance[ok]
-    mean_d = float(np.mean(d))
+    mean_d = float(d.sum()) / len(d)  # np.mean's own sum and division, without its overhead
     if mean_d > p.max_mean_distance_m:  # test 1
         return None
     length_map = float(abs(proj.s[b] - proj.s[a]))

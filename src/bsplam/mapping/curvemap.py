@@ -188,7 +188,7 @@ class CurveMap:
             rows = slice(start, start + len(obs.s))
             start += len(obs.s)
             pr = Projection(*(a[rows] for a in proj))
-            for slot in np.unique(pr.slot[pr.slot >= 0]):
+            for slot in sorted(set(pr.slot[pr.slot >= 0].tolist())):  # np.unique: 3× the cost
                 cid = int(index.ids[slot])
                 m = evaluate_overlap(
                     obs, pr, pr.slot == slot, self._entries[cid].samples, i, cid, p
