@@ -8,20 +8,32 @@ segment weighs c_ij = its length (short segments' orientations are sensitive to 
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
 from bsplam.geometry.se2 import Pose
 
 
+@lru_cache(maxsize=64)
+def _graph_pairs(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The complete graph's index pairs over n points (K, 2) and their columns i, j, read-only:
+    `np.triu_indices` costs ~20 µs a call, more than the alignment's arithmetic."""
+    i, j = np.triu_indices(n, k=1)
+    pairs = np.column_stack([i, j])
+    for a in (pairs, i, j):
+        a.flags.writeable = False
+    return pairs, i, j
+
+
 def complete_graph_segments(
     pts: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Index pairs (i, j), i < j, with each segment's orientation [rad], midpoint (K, 2), length [m]."""
-    i, j = np.triu_indices(len(pts), k=1)
+    pairs, i, j = _graph_pairs(len(pts))
     d = pts[j] - pts[i]
     return (
-        np.column_stack([i, j]),
+        pairs,
         np.arctan2(d[:, 1], d[:, 0]),
         0.5 * (pts[i] + pts[j]),
         np.hypot(d[:, 0], d[:, 1]),

@@ -19,6 +19,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from enum import Enum
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -71,6 +72,7 @@ TRUSTED_INLIERS = 0.5  # a correction with this share of its laser points on the
 # agrees with the map at least as well as the prediction's is not refused for low agreement: the
 # map disagrees there (a door open now, a wall mapped twice), not the pose; a kidnapped scan keeps
 # fewer points on the map (the kidnap detector's REJECTED_MAX_INLIERS is the same 0.5)
+_ASSOCIATION = AssociationParams()  # the defaults graph_correction reads
 EIGEN_FLOOR = 1e-9  # [equivalent points] eigenvalue floor when inverting the information
 
 
@@ -189,7 +191,17 @@ class MapView:
 def _polygon_length(c: Curve) -> float:
     """Length [m] of the control polygon: an upper bound of the curve's length, without its
     arc-length table."""
-    return float(np.sum(np.hypot(*np.diff(c.control_points, axis=0).T)))
+    P = c.control_points
+    d = P[1:] - P[:-1]
+    return float(np.hypot(d[:, 0], d[:, 1]).sum())
+
+
+@lru_cache(maxsize=256)
+def _spread(n: int) -> np.ndarray:
+    """MAX_GRAPH_POINTS indices evenly spread over range(n), read-only (np.linspace costs ~10 µs)."""
+    keep = np.linspace(0, n - 1, MAX_GRAPH_POINTS).round().astype(int)
+    keep.flags.writeable = False
+    return keep
 
 
 class GraphPairs(NamedTuple):
@@ -212,7 +224,7 @@ class GraphPairs(NamedTuple):
         cur = np.concatenate([m.observed_points for m in matches])
         nrm = np.concatenate([m.map_normals for m in matches])
         if len(ref) > MAX_GRAPH_POINTS:
-            keep = np.linspace(0, len(ref) - 1, MAX_GRAPH_POINTS).round().astype(int)
+            keep = _spread(len(ref))
             ref, cur, nrm = ref[keep], cur[keep], nrm[keep]
         ends = np.concatenate([m.end_pairs for m in matches]).reshape(-1, 2, 2)
         return GraphPairs(ref, cur, nrm, ends[:, 1], ends[:, 0])
@@ -255,7 +267,7 @@ def graph_correction(
     anchors = (np.zeros((0, 2)), np.zeros((0, 2)))
     # a curve shorter than the association's minimum overlap can never match (its control polygon
     # is never shorter than the curve); of the others the longest MAX_ASSOCIATED carry the pose
-    min_overlap = AssociationParams().min_overlap_m
+    min_overlap = _ASSOCIATION.min_overlap_m
     lengths = [_polygon_length(c) for c in observed]
     ranked = sorted(range(len(observed)), key=lambda k: -lengths[k])[:MAX_ASSOCIATED]
     candidates = [observed[k] for k in ranked if lengths[k] >= min_overlap]

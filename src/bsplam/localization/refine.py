@@ -71,6 +71,7 @@ REPASS_MOVE = (0.05, 0.02)  # [m, rad] a pass that moved the pose more than this
 MAX_PASSES = 3
 
 _SCALE = np.array([1.0, 1.0, ROTATION_SCALE])
+_SCALE2 = np.outer(_SCALE, _SCALE)
 
 
 class Refinement(NamedTuple):
@@ -307,7 +308,7 @@ def eigen_analysis(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eigenvalues (ascending), eigenvectors (columns) of H in scaled coordinates, observable flags
     (eigenvalue ≥ threshold and ≥ ratio × the largest)."""
-    lam, V = np.linalg.eigh(H / np.outer(_SCALE, _SCALE))
+    lam, V = np.linalg.eigh(H / _SCALE2)
     return lam, V, lam >= max(threshold, ratio * lam[-1])
 
 
