@@ -98,6 +98,22 @@ def grid_nearest_one(qx, qy, pts, start, ox, oy, cell, nx, ny, gate):  # noqa: A
     return _ring_search(qx, qy, 0.0, 0.0, 0.0, pts, pts, start, ox, oy, cell, nx, ny, gate)
 
 
+@numba.njit(cache=True)
+def _disc_members(pts, start, ny, i0, i1, j0, j1, cx, cy, r2):  # noqa: ANN001,ANN202
+    """Indices, in bucket order, of the samples of cells [i0, i1] × [j0, j1] within squared
+    distance r2 of (cx, cy)."""
+    out = np.empty(start[i1 * ny + j1 + 1] - start[i0 * ny + j0], dtype=np.int64)
+    m = 0
+    for i in range(i0, i1 + 1):
+        for k in range(start[i * ny + j0], start[i * ny + j1 + 1]):
+            dx = pts[k, 0] - cx
+            dy = pts[k, 1] - cy
+            if dx * dx + dy * dy <= r2:
+                out[m] = k
+                m += 1
+    return out[:m]
+
+
 class CurveIndex:
     """Dense samples of a fixed set of curves for nearest queries (immutable once built).
 
@@ -182,8 +198,7 @@ class CurveIndex:
         j1 = min(int((center[1] + radius - oy) // cell), ny - 1)
         if i0 > i1 or j0 > j1:
             return np.zeros((0, 2)), np.zeros((0, 2))
-        idx = np.concatenate(
-            [np.arange(start[i * ny + j0], start[i * ny + j1 + 1]) for i in range(i0, i1 + 1)]
+        idx = _disc_members(
+            pts, start, ny, i0, i1, j0, j1, float(center[0]), float(center[1]), radius * radius
         )
-        near = np.sum((pts[idx] - center) ** 2, axis=1) <= radius * radius
-        return pts[idx[near]], nrm[idx[near]]
+        return pts[idx], nrm[idx]

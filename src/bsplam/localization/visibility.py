@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 from bsplam.geometry.se2 import Pose
@@ -49,53 +50,92 @@ class MapAgreement(NamedTuple):
         return self.confirmed / self.tested if self.tested else math.nan
 
 
-def _nearest_beam(scan: Scan, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Index of the beam nearest to each laser-frame angle `phi` [rad], and whether it is within
-    one beam spacing of it (inside the field of view)."""
-    n = len(scan.ranges)
-    if scan.angles_override is None:
-        k = np.rint((phi - scan.angle_min) / scan.angle_increment).astype(np.int64)
-        inside = (k >= 0) & (k < n)
-        return np.clip(k, 0, n - 1), inside
-    angles = scan.angles
-    order = np.argsort(angles)
-    a = angles[order]
-    pos = np.clip(np.searchsorted(a, phi), 1, max(n - 1, 1))
-    pos = np.where(
-        np.abs(phi - a[pos - 1]) <= np.abs(a[np.minimum(pos, n - 1)] - phi), pos - 1, pos
-    )
-    beam = order[np.minimum(pos, n - 1)]
-    step = float(np.median(np.diff(a))) if n > 1 else math.inf
-    return beam, np.abs(angles[beam] - phi) <= step
+@numba.njit(cache=True)
+def _nearest_beam(phi, n, regular, angle_min, angle_increment, angles, order, sorted_angles, step):  # noqa: ANN001,ANN202,E501
+    """Index of the beam (of n) nearest to the laser-frame angle `phi` [rad], and whether it is
+    within one beam spacing of it (inside the field of view): from the regular grid of angles, or
+    else (`regular` False) from the explicit `angles`, `sorted_angles` = angles[order], spacing
+    `step`."""
+    if regular:
+        k = np.int64(np.rint((phi - angle_min) / angle_increment))
+        return min(max(k, 0), n - 1), 0 <= k < n
+    pos = min(max(np.searchsorted(sorted_angles, phi), 1), max(n - 1, 1))
+    if abs(phi - sorted_angles[pos - 1]) <= abs(sorted_angles[min(pos, n - 1)] - phi):
+        pos -= 1
+    beam = order[min(pos, n - 1)]
+    return beam, abs(angles[beam] - phi) <= step
+
+
+@numba.njit(cache=True)
+def _agreement_counts(local, nrm, c, s, ranges, valid, no_return_free, range_max, beams):  # noqa: ANN001,ANN202,E501
+    """(in view, confirmed, contradicted) of the map samples `local` (laser frame) with their
+    map-frame unit normals `nrm`, the laser's heading being (cos, sin) = (c, s); `beams`: the
+    arguments of `_nearest_beam` after the angle."""
+    in_view = 0
+    confirmed = 0
+    contradicted = 0
+    for k in range(local.shape[0]):
+        lx = local[k, 0]
+        ly = local[k, 1]
+        rho = math.hypot(lx, ly)
+        nlx = c * nrm[k, 0] + s * nrm[k, 1]
+        nly = -s * nrm[k, 0] + c * nrm[k, 1]
+        facing = abs(nlx * lx + nly * ly) >= MIN_INCIDENCE_COS * max(rho, 1e-9)
+        beam, in_fov = _nearest_beam(math.atan2(ly, lx), *beams)
+        tol = max(AGREEMENT_TOLERANCE, AGREEMENT_TOLERANCE_REL * rho)
+        if not (in_fov and facing and rho < range_max - tol):
+            continue
+        in_view += 1
+        r = ranges[beam]
+        # no return: free up to range_max
+        through = no_return_free and ((not math.isfinite(r) and r > 0) or r >= range_max)
+        if not (valid[beam] or through):
+            continue
+        measured = range_max if through else r
+        if abs(measured - rho) <= tol:
+            confirmed += 1
+        if measured > rho + tol:
+            contradicted += 1
+    return in_view, confirmed, contradicted
 
 
 def map_agreement(scan: Scan, pose: Pose, index: CurveIndex) -> MapAgreement:
-    """Compare the map samples in view of the laser at robot `pose` (map frame) with the beams."""
+    """Compare the map samples in view of the laser at robot `pose` (map frame) with the beams.
+    The per-sample tests run compiled (a Python pass cost ~25 numpy calls, ~0.15 ms a scan)."""
     laser = pose.compose(scan.laser_pose)
     pts, n = index.within(np.array([laser.x, laser.y]), scan.range_max)
     if not len(pts):
         return MapAgreement(0, 0, 0)
     local = laser.inverse_transform_points(pts)
-    rho = np.hypot(local[:, 0], local[:, 1])
-    phi = np.arctan2(local[:, 1], local[:, 0])
-    c, s = math.cos(laser.theta), math.sin(laser.theta)
-    n_local = np.column_stack([c * n[:, 0] + s * n[:, 1], -s * n[:, 0] + c * n[:, 1]])
-    facing = np.abs(np.sum(n_local * local, axis=1)) >= MIN_INCIDENCE_COS * np.maximum(rho, 1e-9)
-    beam, in_fov = _nearest_beam(scan, phi)
-    r = scan.ranges[beam]
-    with np.errstate(invalid="ignore"):
-        through = ~np.isfinite(r) & (r > 0) | (r >= scan.range_max)  # no return: free to range_max
-        if scan.range_max > NO_RETURN_FREE_RANGE:
-            through[:] = False
-        known = scan.valid[beam] | through
-    measured = np.where(through, scan.range_max, r)
-    tol = np.maximum(AGREEMENT_TOLERANCE, AGREEMENT_TOLERANCE_REL * rho)
-    in_view = in_fov & facing & (rho < scan.range_max - tol)
-    considered = in_view & known
-    confirmed = considered & (np.abs(measured - rho) <= tol)
-    contradicted = considered & (measured > rho + tol)
+    regular = scan.angles_override is None
+    if regular:  # the beam follows from the angle: no table
+        angles, order, step = np.zeros(0), np.zeros(0, np.int64), math.inf
+        sorted_angles = angles
+    else:
+        angles = np.ascontiguousarray(scan.angles, dtype=float)
+        order = np.argsort(angles)
+        sorted_angles = angles[order]
+        step = float(np.median(np.diff(sorted_angles))) if len(angles) > 1 else math.inf
+    beams = (
+        len(scan.ranges),
+        regular,
+        float(scan.angle_min),
+        float(scan.angle_increment),
+        angles,
+        order,
+        sorted_angles,
+        step,
+    )
     return MapAgreement(
-        int(np.count_nonzero(in_view)),
-        int(np.count_nonzero(confirmed)),
-        int(np.count_nonzero(contradicted)),
+        *_agreement_counts(
+            np.ascontiguousarray(local),
+            np.ascontiguousarray(n),
+            math.cos(laser.theta),
+            math.sin(laser.theta),
+            np.ascontiguousarray(scan.ranges, dtype=float),
+            scan.valid,
+            scan.range_max <= NO_RETURN_FREE_RANGE,
+            float(scan.range_max),
+            beams,
+        )
     )
