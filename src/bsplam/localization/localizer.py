@@ -235,13 +235,22 @@ class GraphPairs(NamedTuple):
         t = np.array([pose.x, pose.y])
         d = self.cur - t
         n = self.normals
-        J = np.column_stack([n[:, 0], n[:, 1], n[:, 1] * d[:, 0] - n[:, 0] * d[:, 1]])
+        J = np.empty((len(n), 3))
+        J[:, :2] = n
+        J[:, 2] = n[:, 1] * d[:, 0] - n[:, 0] * d[:, 1]
         e = self.end_cur - t
-        one, zero = np.ones(len(e)), np.zeros(len(e))
-        Je = np.concatenate(
-            [np.column_stack([one, zero, -e[:, 1]]), np.column_stack([zero, one, e[:, 0]])]
-        )
+        m = len(e)
+        Je = np.zeros((2 * m, 3))  # rows [1, 0, -e_y] then [0, 1, e_x]
+        Je[:m, 0] = 1.0
+        Je[:m, 2] = -e[:, 1]
+        Je[m:, 1] = 1.0
+        Je[m:, 2] = e[:, 0]
         return J.T @ J + END_WEIGHT * (Je.T @ Je)
+
+
+def _extent(pts: np.ndarray) -> float:
+    """The larger side [m] of the bounding box of (N, 2) points: np.ptp's arithmetic."""
+    return float((pts.max(axis=0) - pts.min(axis=0)).max())
 
 
 def graph_correction(
@@ -278,10 +287,7 @@ def graph_correction(
         anchors = (pose.inverse_transform_points(pairs.end_cur), pairs.end_ref)
         ref = np.concatenate([pairs.ref, pairs.end_ref])
         cur = np.concatenate([pairs.cur, pairs.end_cur])
-        if (
-            len(ref) < 2
-            or min(np.ptp(ref, axis=0).max(), np.ptp(cur, axis=0).max()) < MIN_GRAPH_EXTENT
-        ):
+        if len(ref) < 2 or min(_extent(ref), _extent(cur)) < MIN_GRAPH_EXTENT:
             break
         T = align_graphs(ref, cur)  # ref ≈ T(cur): eq. 3 (e_θ*), eq. 4-5 (e_x*, e_y*)
         _, V, obs = eigen_analysis(pairs.information(pose), threshold, ratio)

@@ -316,8 +316,7 @@ def project_onto_observable(
     prior: Pose, pose: Pose, eigenvectors: np.ndarray, observable: np.ndarray
 ) -> Pose:
     """`prior` moved towards `pose` only along the observable eigen-directions (scaled coordinates)."""
-    d = pose.as_array() - prior.as_array()
-    d[2] = float(wrap_angle(d[2]))
+    d = np.array([pose.x - prior.x, pose.y - prior.y, wrap_angle(pose.theta - prior.theta)])
     V = eigenvectors[:, observable]
     ds = V @ (V.T @ (d * _SCALE))
     return Pose.from_array(prior.as_array() + ds / _SCALE)

@@ -30,6 +30,7 @@ from scipy.spatial import cKDTree
 from bsplam.geometry.curve import Curve
 from bsplam.mapping.fitting import sample_curve
 
+_PERP = np.array([-1.0, 1.0])  # (t_y, t_x) * _PERP: a unit tangent turned +90°
 MAP_SPACING_M = 0.05  # [m] map curve samples: the chord then strays < 1.3 mm from a 0.25 m-radius
 # pillar (Δs²/8R), well under the laser noise
 
@@ -188,12 +189,28 @@ class ObservedSamples(NamedTuple):
     @staticmethod
     def of(curve: Curve, spacing: float) -> ObservedSamples:
         s, pts, _ = sample_curve(curve, spacing)
-        d = np.empty_like(pts)  # np.gradient's central differences, one-sided at the ends
-        d[1:-1] = 0.5 * (pts[2:] - pts[:-2])
-        d[0] = pts[1] - pts[0]
-        d[-1] = pts[-1] - pts[-2]
-        d /= np.maximum(np.hypot(*d.T), 1e-12)[:, None]
-        return ObservedSamples(curve, s, pts, d)
+        return ObservedSamples(curve, s, pts, _chord_directions(pts))
+
+
+@numba.njit(cache=True)
+def _chord_directions(pts):  # noqa: ANN001,ANN202
+    """Unit directions (K, 2) of np.gradient's central differences of pts (K ≥ 2, one-sided at
+    the ends); compiled, as five numpy calls cost more than the arithmetic."""
+    n = len(pts)
+    d = np.empty_like(pts)
+    for k in range(1, n - 1):
+        d[k, 0] = 0.5 * (pts[k + 1, 0] - pts[k - 1, 0])
+        d[k, 1] = 0.5 * (pts[k + 1, 1] - pts[k - 1, 1])
+    for c in range(2):
+        d[0, c] = pts[1, c] - pts[0, c]
+        d[n - 1, c] = pts[n - 1, c] - pts[n - 2, c]
+    for k in range(n):
+        h = math.hypot(d[k, 0], d[k, 1])
+        if h < 1e-12:  # as np.maximum: a NaN stays NaN
+            h = 1e-12
+        d[k, 0] /= h
+        d[k, 1] /= h
+    return d
 
 
 @numba.njit(cache=True)
@@ -283,10 +300,10 @@ def evaluate_overlap(
         map_id=map_id,
         observed_points=obs.points[ok],
         map_points=proj.foot[ok],
-        map_normals=np.column_stack([-t[:, 1], t[:, 0]]),
+        map_normals=t[:, ::-1] * _PERP,  # (-t_y, t_x)
         end_pairs=pairs,
         mean_distance=mean_d,
-        max_distance=float(np.max(d)),
+        max_distance=float(d.max()),
         overlap_observed_m=length_obs,
         overlap_map_m=length_map,
         reversed=rev,
