@@ -19,6 +19,8 @@ from bsplam.geometry.curve import Curve
 
 SAMPLE_SPACING = 0.02  # [m] arc length between samples: half the laser's beam spacing at 4 m range
 CELL = 0.1  # [m] grid cell: 5 samples per cell along a wall; a 0.1 m gate scans 3 × 3 cells
+BORDER_SLACK = 1e-9  # [m] a sample may sit this far on the wrong side of its cell's border (the
+# bucketing's floor division rounds; coordinates of 1 km err by ~1e-13 m)
 WINDOW_MARGIN = 4.0  # [m] the bucketed window reaches this beyond the queried disc, so a robot
 # moving at 0.4 m/s re-buckets every ~10 s, not every scan
 
@@ -51,32 +53,44 @@ def _scan_cell(qx, qy, qnx, qny, min_cos, pts, nrm, start, c, best, bi):  # noqa
 @numba.njit(cache=True)
 def _ring_search(qx, qy, qnx, qny, min_cos, nrm, pts, start, ox, oy, cell, nx, ny, gate):  # noqa: ANN001,ANN202,E501
     """Cells visited ring by ring around the query's cell; the search stops once the next ring
-    cannot hold anything nearer (ring R+1 is ≥ R cells away), so a point on a wall costs ~9
-    cells whatever the gate."""
+    cannot hold anything nearer: ring R+1 lies beyond the (2R+1)² block around the query's cell,
+    R cells plus the query's distance to its own cell's border away (less BORDER_SLACK for the
+    rounding of the bucketing), and a sample only replaces a strictly nearer one. A point on a
+    wall costs 1 to 9 cells whatever the gate."""
     reach = int(math.ceil(gate / cell))
     cx = int(math.floor((qx - ox) / cell))
     cy = int(math.floor((qy - oy) / cell))
+    cx0 = ox + cx * cell
+    cy0 = oy + cy * cell
+    inner = min(qx - cx0, cx0 + cell - qx, qy - cy0, cy0 + cell - qy) - BORDER_SLACK
     best = gate * gate
     bi = -1
     for ring in range(reach + 1):
         x0, x1, y0, y1 = cx - ring, cx + ring, cy - ring, cy + ring
         for ix in range(max(x0, 0), min(x1, nx - 1) + 1):
+            # the column's distance to the query, less the slack: a cell at least as far as the
+            # best so far cannot hold a strictly nearer sample and is skipped
+            gx = max(ox + ix * cell - qx, qx - (ox + (ix + 1) * cell), 0.0) - BORDER_SLACK
+            gx2 = gx * gx if gx > 0.0 else 0.0
             if ix in (x0, x1):  # the ring's two full columns
-                for iy in range(max(y0, 0), min(y1, ny - 1) + 1):
-                    best, bi = _scan_cell(
-                        qx, qy, qnx, qny, min_cos, pts, nrm, start, ix * ny + iy, best, bi
-                    )
+                lo, hi, step = max(y0, 0), min(y1, ny - 1), 1
             else:  # top and bottom cells only
-                if 0 <= y0 < ny:
-                    best, bi = _scan_cell(
-                        qx, qy, qnx, qny, min_cos, pts, nrm, start, ix * ny + y0, best, bi
-                    )
-                if 0 <= y1 < ny and y1 != y0:
-                    best, bi = _scan_cell(
-                        qx, qy, qnx, qny, min_cos, pts, nrm, start, ix * ny + y1, best, bi
-                    )
-        if bi >= 0 and best <= (ring * cell) ** 2:
-            break
+                lo, hi, step = y0, y1, y1 - y0
+            for iy in range(lo, hi + 1, step):
+                if iy < 0 or iy >= ny:
+                    continue
+                gy = max(oy + iy * cell - qy, qy - (oy + (iy + 1) * cell), 0.0) - BORDER_SLACK
+                if gx2 + (gy * gy if gy > 0.0 else 0.0) >= best:
+                    continue
+                best, bi = _scan_cell(
+                    qx, qy, qnx, qny, min_cos, pts, nrm, start, ix * ny + iy, best, bi
+                )
+        if bi >= 0:
+            if best <= (ring * cell) ** 2:
+                break
+            bound = ring * cell + inner  # nearest reach of ring + 1
+            if bound > 0.0 and best < bound * bound:
+                break
     return bi, best
 
 
