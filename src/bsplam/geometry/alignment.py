@@ -58,11 +58,12 @@ def align_graphs(ref: np.ndarray, curr: np.ndarray, weights: np.ndarray | None =
     if weights is not None:
         w = np.asarray(weights, float)
         c = c * w[pairs[:, 0]] * w[pairs[:, 1]]
-    if not np.any(c > 0):
+    if not (c > 0).any():
         raise ValueError("align_graphs: all points coincide; the rotation is unobservable")
     diff = np.mod(a_ref - a_cur + math.pi, 2 * math.pi) - math.pi
-    e_theta = math.atan2(float(np.sum(c * np.sin(diff))), float(np.sum(c * np.cos(diff))))
+    # the arrays' own sum methods: np.sum's arithmetic (the same reduction) without its wrapper
+    e_theta = math.atan2(float((c * np.sin(diff)).sum()), float((c * np.cos(diff)).sum()))
     cs, sn = math.cos(e_theta), math.sin(e_theta)
     m_rot = m_cur @ np.array([[cs, sn], [-sn, cs]])
-    e_xy = np.sum(c[:, None] * (m_ref - m_rot), axis=0) / np.sum(c)
+    e_xy = (c[:, None] * (m_ref - m_rot)).sum(axis=0) / c.sum()
     return Pose(float(e_xy[0]), float(e_xy[1]), e_theta)

@@ -73,6 +73,7 @@ TRUSTED_INLIERS = 0.5  # a correction with this share of its laser points on the
 # map disagrees there (a door open now, a wall mapped twice), not the pose; a kidnapped scan keeps
 # fewer points on the map (the kidnap detector's REJECTED_MAX_INLIERS is the same 0.5)
 _ASSOCIATION = AssociationParams()  # the defaults graph_correction reads
+_SCALE2 = np.outer([1.0, 1.0, ROTATION_SCALE], [1.0, 1.0, ROTATION_SCALE])  # covariance units
 EIGEN_FLOOR = 1e-9  # [equivalent points] eigenvalue floor when inverting the information
 
 
@@ -313,7 +314,6 @@ def _quality(
     """Fit quality of the refined pose against the map (see FitQuality)."""
     lam, V, obs = ref.eigenvalues, ref.eigenvectors, ref.observable
     sigma = max(ref.rms, SENSOR_SIGMA)
-    scale = np.array([1.0, 1.0, ROTATION_SCALE])
     cov_s = (V / np.maximum(lam, EIGEN_FLOOR)) @ V.T * sigma**2
     agreement = map_agreement(scan, ref.pose, view.coarse)
     return FitQuality(
@@ -325,7 +325,7 @@ def _quality(
         rms_residual_m=ref.rms,
         inlier_share=ref.inliers / max(n_valid, 1),
         information=ref.hessian / sigma**2,
-        covariance=cov_s / np.outer(scale, scale),
+        covariance=cov_s / _SCALE2,
         eigenvalues=lam,
         observable_dims=int(np.count_nonzero(obs)),
         degenerate_direction=None if obs[0] else V[:, 0].copy(),
