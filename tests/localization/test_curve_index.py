@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -9,7 +11,7 @@ from hypothesis import strategies as st
 
 from bsplam.geometry.bspline_basis import clamped_bspline
 from bsplam.geometry.curve import Curve
-from bsplam.localization.curve_index import CurveIndex, grid_nearest_one
+from bsplam.localization.curve_index import CurveIndex, grid_nearest_facing, grid_nearest_one
 
 
 def _curves(rng: np.random.Generator, n: int) -> list[Curve]:
@@ -53,3 +55,33 @@ def test_within_returns_the_samples_of_the_disc() -> None:
         expect = np.sum(np.hypot(*(index.points - center).T) <= 2.0)
         assert len(pts) == len(nrm) == expect
         assert np.all(np.hypot(*(pts - center).T) <= 2.0)
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 10_000), gate=st.floats(0.05, 1.5))
+def test_grid_nearest_facing_is_the_brute_force_nearest_facing_sample(
+    seed: int, gate: float
+) -> None:
+    """The ring search's pruning (cells and rings too far to hold a nearer sample) never loses
+    the nearest sample whose normal agrees with the query's; a zero normal takes any sample."""
+    rng = np.random.default_rng(seed)
+    index = CurveIndex(_curves(rng, 4))
+    center = rng.uniform(-2.0, 2.0, 2)
+    nrm, pts, start, ox, oy, cell, nx, ny = index.grid(center, 4.5)
+    min_cos = math.cos(math.radians(45.0))
+    for k in range(200):
+        q = center + rng.uniform(-3.0, 3.0, 2)
+        if k % 3 == 0:  # on a cell corner: the pruning's border case
+            q = np.array([ox, oy]) + cell * np.round((q - [ox, oy]) / cell)
+        a = rng.uniform(-math.pi, math.pi)
+        qn = np.zeros(2) if k % 5 == 0 else np.array([math.cos(a), math.sin(a)])
+        j, d2 = grid_nearest_facing(
+            q[0], q[1], qn[0], qn[1], min_cos, nrm, pts, start, ox, oy, cell, nx, ny, gate
+        )
+        d_all = np.hypot(*(pts - q).T)
+        if qn.any():
+            d_all[np.abs(nrm @ qn) < min_cos] = np.inf
+        if d_all.min() < gate:
+            assert j >= 0 and np.sqrt(d2) == pytest.approx(d_all.min(), abs=1e-12)
+        else:
+            assert j == -1
