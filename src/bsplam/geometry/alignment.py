@@ -8,20 +8,32 @@ segment weighs c_ij = its length (short segments' orientations are sensitive to 
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
 from bsplam.geometry.se2 import Pose
 
 
+@lru_cache(maxsize=64)
+def _graph_pairs(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The complete graph's index pairs over n points (K, 2) and their columns i, j, read-only:
+    `np.triu_indices` costs ~20 µs a call, more than the alignment's arithmetic."""
+    i, j = np.triu_indices(n, k=1)
+    pairs = np.column_stack([i, j])
+    for a in (pairs, i, j):
+        a.flags.writeable = False
+    return pairs, i, j
+
+
 def complete_graph_segments(
     pts: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Index pairs (i, j), i < j, with each segment's orientation [rad], midpoint (K, 2), length [m]."""
-    i, j = np.triu_indices(len(pts), k=1)
+    pairs, i, j = _graph_pairs(len(pts))
     d = pts[j] - pts[i]
     return (
-        np.column_stack([i, j]),
+        pairs,
         np.arctan2(d[:, 1], d[:, 0]),
         0.5 * (pts[i] + pts[j]),
         np.hypot(d[:, 0], d[:, 1]),
@@ -46,11 +58,12 @@ def align_graphs(ref: np.ndarray, curr: np.ndarray, weights: np.ndarray | None =
     if weights is not None:
         w = np.asarray(weights, float)
         c = c * w[pairs[:, 0]] * w[pairs[:, 1]]
-    if not np.any(c > 0):
+    if not (c > 0).any():
         raise ValueError("align_graphs: all points coincide; the rotation is unobservable")
     diff = np.mod(a_ref - a_cur + math.pi, 2 * math.pi) - math.pi
-    e_theta = math.atan2(float(np.sum(c * np.sin(diff))), float(np.sum(c * np.cos(diff))))
+    # the arrays' own sum methods: np.sum's arithmetic (the same reduction) without its wrapper
+    e_theta = math.atan2(float((c * np.sin(diff)).sum()), float((c * np.cos(diff)).sum()))
     cs, sn = math.cos(e_theta), math.sin(e_theta)
     m_rot = m_cur @ np.array([[cs, sn], [-sn, cs]])
-    e_xy = np.sum(c[:, None] * (m_ref - m_rot), axis=0) / np.sum(c)
+    e_xy = (c[:, None] * (m_ref - m_rot)).sum(axis=0) / c.sum()
     return Pose(float(e_xy[0]), float(e_xy[1]), e_theta)

@@ -19,6 +19,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from enum import Enum
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -71,6 +72,8 @@ TRUSTED_INLIERS = 0.5  # a correction with this share of its laser points on the
 # agrees with the map at least as well as the prediction's is not refused for low agreement: the
 # map disagrees there (a door open now, a wall mapped twice), not the pose; a kidnapped scan keeps
 # fewer points on the map (the kidnap detector's REJECTED_MAX_INLIERS is the same 0.5)
+_ASSOCIATION = AssociationParams()  # the defaults graph_correction reads
+_SCALE2 = np.outer([1.0, 1.0, ROTATION_SCALE], [1.0, 1.0, ROTATION_SCALE])  # covariance units
 EIGEN_FLOOR = 1e-9  # [equivalent points] eigenvalue floor when inverting the information
 
 
@@ -189,7 +192,17 @@ class MapView:
 def _polygon_length(c: Curve) -> float:
     """Length [m] of the control polygon: an upper bound of the curve's length, without its
     arc-length table."""
-    return float(np.sum(np.hypot(*np.diff(c.control_points, axis=0).T)))
+    P = c.control_points
+    d = P[1:] - P[:-1]
+    return float(np.hypot(d[:, 0], d[:, 1]).sum())
+
+
+@lru_cache(maxsize=256)
+def _spread(n: int) -> np.ndarray:
+    """MAX_GRAPH_POINTS indices evenly spread over range(n), read-only (np.linspace costs ~10 µs)."""
+    keep = np.linspace(0, n - 1, MAX_GRAPH_POINTS).round().astype(int)
+    keep.flags.writeable = False
+    return keep
 
 
 class GraphPairs(NamedTuple):
@@ -212,7 +225,7 @@ class GraphPairs(NamedTuple):
         cur = np.concatenate([m.observed_points for m in matches])
         nrm = np.concatenate([m.map_normals for m in matches])
         if len(ref) > MAX_GRAPH_POINTS:
-            keep = np.linspace(0, len(ref) - 1, MAX_GRAPH_POINTS).round().astype(int)
+            keep = _spread(len(ref))
             ref, cur, nrm = ref[keep], cur[keep], nrm[keep]
         ends = np.concatenate([m.end_pairs for m in matches]).reshape(-1, 2, 2)
         return GraphPairs(ref, cur, nrm, ends[:, 1], ends[:, 0])
@@ -223,13 +236,22 @@ class GraphPairs(NamedTuple):
         t = np.array([pose.x, pose.y])
         d = self.cur - t
         n = self.normals
-        J = np.column_stack([n[:, 0], n[:, 1], n[:, 1] * d[:, 0] - n[:, 0] * d[:, 1]])
+        J = np.empty((len(n), 3))
+        J[:, :2] = n
+        J[:, 2] = n[:, 1] * d[:, 0] - n[:, 0] * d[:, 1]
         e = self.end_cur - t
-        one, zero = np.ones(len(e)), np.zeros(len(e))
-        Je = np.concatenate(
-            [np.column_stack([one, zero, -e[:, 1]]), np.column_stack([zero, one, e[:, 0]])]
-        )
+        m = len(e)
+        Je = np.zeros((2 * m, 3))  # rows [1, 0, -e_y] then [0, 1, e_x]
+        Je[:m, 0] = 1.0
+        Je[:m, 2] = -e[:, 1]
+        Je[m:, 1] = 1.0
+        Je[m:, 2] = e[:, 0]
         return J.T @ J + END_WEIGHT * (Je.T @ Je)
+
+
+def _extent(pts: np.ndarray) -> float:
+    """The larger side [m] of the bounding box of (N, 2) points: np.ptp's arithmetic."""
+    return float((pts.max(axis=0) - pts.min(axis=0)).max())
 
 
 def graph_correction(
@@ -255,7 +277,7 @@ def graph_correction(
     anchors = (np.zeros((0, 2)), np.zeros((0, 2)))
     # a curve shorter than the association's minimum overlap can never match (its control polygon
     # is never shorter than the curve); of the others the longest MAX_ASSOCIATED carry the pose
-    min_overlap = AssociationParams().min_overlap_m
+    min_overlap = _ASSOCIATION.min_overlap_m
     lengths = [_polygon_length(c) for c in observed]
     ranked = sorted(range(len(observed)), key=lambda k: -lengths[k])[:MAX_ASSOCIATED]
     candidates = [observed[k] for k in ranked if lengths[k] >= min_overlap]
@@ -266,10 +288,7 @@ def graph_correction(
         anchors = (pose.inverse_transform_points(pairs.end_cur), pairs.end_ref)
         ref = np.concatenate([pairs.ref, pairs.end_ref])
         cur = np.concatenate([pairs.cur, pairs.end_cur])
-        if (
-            len(ref) < 2
-            or min(np.ptp(ref, axis=0).max(), np.ptp(cur, axis=0).max()) < MIN_GRAPH_EXTENT
-        ):
+        if len(ref) < 2 or min(_extent(ref), _extent(cur)) < MIN_GRAPH_EXTENT:
             break
         T = align_graphs(ref, cur)  # ref ≈ T(cur): eq. 3 (e_θ*), eq. 4-5 (e_x*, e_y*)
         _, V, obs = eigen_analysis(pairs.information(pose), threshold, ratio)
@@ -295,7 +314,6 @@ def _quality(
     """Fit quality of the refined pose against the map (see FitQuality)."""
     lam, V, obs = ref.eigenvalues, ref.eigenvectors, ref.observable
     sigma = max(ref.rms, SENSOR_SIGMA)
-    scale = np.array([1.0, 1.0, ROTATION_SCALE])
     cov_s = (V / np.maximum(lam, EIGEN_FLOOR)) @ V.T * sigma**2
     agreement = map_agreement(scan, ref.pose, view.coarse)
     return FitQuality(
@@ -307,7 +325,7 @@ def _quality(
         rms_residual_m=ref.rms,
         inlier_share=ref.inliers / max(n_valid, 1),
         information=ref.hessian / sigma**2,
-        covariance=cov_s / np.outer(scale, scale),
+        covariance=cov_s / _SCALE2,
         eigenvalues=lam,
         observable_dims=int(np.count_nonzero(obs)),
         degenerate_direction=None if obs[0] else V[:, 0].copy(),

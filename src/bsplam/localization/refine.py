@@ -71,6 +71,7 @@ REPASS_MOVE = (0.05, 0.02)  # [m, rad] a pass that moved the pose more than this
 MAX_PASSES = 3
 
 _SCALE = np.array([1.0, 1.0, ROTATION_SCALE])
+_SCALE2 = np.outer(_SCALE, _SCALE)
 
 
 class Refinement(NamedTuple):
@@ -307,7 +308,7 @@ def eigen_analysis(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eigenvalues (ascending), eigenvectors (columns) of H in scaled coordinates, observable flags
     (eigenvalue ≥ threshold and ≥ ratio × the largest)."""
-    lam, V = np.linalg.eigh(H / np.outer(_SCALE, _SCALE))
+    lam, V = np.linalg.eigh(H / _SCALE2)
     return lam, V, lam >= max(threshold, ratio * lam[-1])
 
 
@@ -315,8 +316,7 @@ def project_onto_observable(
     prior: Pose, pose: Pose, eigenvectors: np.ndarray, observable: np.ndarray
 ) -> Pose:
     """`prior` moved towards `pose` only along the observable eigen-directions (scaled coordinates)."""
-    d = pose.as_array() - prior.as_array()
-    d[2] = float(wrap_angle(d[2]))
+    d = np.array([pose.x - prior.x, pose.y - prior.y, wrap_angle(pose.theta - prior.theta)])
     V = eigenvectors[:, observable]
     ds = V @ (V.T @ (d * _SCALE))
     return Pose.from_array(prior.as_array() + ds / _SCALE)
