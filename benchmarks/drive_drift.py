@@ -26,13 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bsplam.geometry.se2 import Pose, wrap_angle
+from bsplam.geometry.se2 import wrap_angle
 from bsplam.io.worldfile import load_world
-from bsplam.localization.localizer import Localizer, LocalizerParams
-from bsplam.mapping.curvemap import CurveMap
-from bsplam.mapping.fitting import extract_curves
-from bsplam.sim.laser import Laser
-from bsplam.sim.robot import SimRobot
 from bsplam.sim.world import World
 
 TEST = Path(__file__).resolve().parents[1] / "tests" / "localization" / "test_drive.py"
@@ -64,40 +59,6 @@ def noisy_world(laser_noise: float, odom_noise: float) -> World:
             alpha4=od.alpha4 * odom_noise,
         ),
     )
-
-
-def drive(world: World, seed: int, oracle_map: bool, route) -> dict:  # noqa: ANN001
-    """The test's `drive` with the map optionally integrated at the true pose; per step: true,
-    estimated and odometric poses (start frame) and the commanded (v, ω)."""
-    robot_ss, laser_ss = np.random.SeedSequence(seed).spawn(2)
-    robot = SimRobot(world, np.random.default_rng(robot_ss))
-    laser = Laser(world)
-    laser_rng = np.random.default_rng(laser_ss)
-    localizer = Localizer(LocalizerParams(calibrate_odometry=True))
-    curve_map = CurveMap()
-    odom_prev = robot.odom_pose
-    mapped_at: Pose | None = None
-    controls = [(0.0, 0.0), *route.scripted_controls(route.WEST_LOOP * route.LAPS)]
-    rows = []
-    for k, (v, w) in enumerate(controls):
-        if k:
-            robot.step(v, w)
-        scan = laser.scan(robot.true_pose, laser_rng)
-        odom = robot.odom_pose
-        observed = extract_curves(scan)
-        res = localizer.update(odom_prev.between(odom), scan, curve_map, observed)
-        odom_prev = odom
-        truth = world.start.between(robot.true_pose)
-        if (
-            mapped_at is None
-            or res.pose.distance_to(mapped_at) > route.INTEGRATE_EVERY[0]
-            or abs(res.pose.theta - mapped_at.theta) > route.INTEGRATE_EVERY[1]
-        ):
-            at = truth if oracle_map else res.pose
-            curve_map.integrate([c.transformed(at) for c in observed])
-            mapped_at = res.pose
-        rows.append([*truth, *res.pose, *odom, v, w])
-    return {"rows": np.array(rows), "lap_steps": 1 + len(route.scripted_controls(route.WEST_LOOP))}
 
 
 def rmse(e: np.ndarray) -> float:
@@ -143,7 +104,8 @@ def main() -> None:
         + ", ".join(LEG_NAMES)
     )
     for seed in args.seeds:
-        s = summary(**drive(world, seed, args.oracle_map, route))
+        rows, _ = route.drive(world, seed, args.oracle_map)
+        s = summary(rows, 1 + len(route.scripted_controls(route.WEST_LOOP)))
         legs = " ".join(f"{x:.3f}" for x in s["legs"])
         print(
             f"{seed:4d}  {s['rmse']:.3f}  {s['lap1']:.3f}  {s['lap2']:.3f}  {s['odom']:.2f}  |"

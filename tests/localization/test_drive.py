@@ -58,9 +58,10 @@ def scripted_controls(legs: list[tuple[str, float]]) -> list[tuple[float, float]
     return out
 
 
-def drive(world: World, seed: int) -> tuple[np.ndarray, np.ndarray, dict[str, int]]:
-    """Position errors [m] per step of the localizer and of dead reckoning (start frame), and
-    the count of each correction status."""
+def drive(world: World, seed: int, oracle_map: bool = False) -> tuple[np.ndarray, dict[str, int]]:
+    """Per step: the true, estimated and odometric poses (start frame) and the commanded (v, ω), as
+    rows [x, y, θ] × 3 + [v, ω]; and the count of each correction status. With `oracle_map` the
+    observed curves are integrated at the true pose (benchmarks/drive_drift.py's ablation)."""
     robot_ss, laser_ss = np.random.SeedSequence(seed).spawn(2)
     robot = SimRobot(world, np.random.default_rng(robot_ss))
     laser = Laser(world)
@@ -69,7 +70,7 @@ def drive(world: World, seed: int) -> tuple[np.ndarray, np.ndarray, dict[str, in
     curve_map = CurveMap()
     odom_prev = robot.odom_pose
     mapped_at: Pose | None = None
-    err, err_odom = [], []
+    rows = []
     statuses: dict[str, int] = {}
     for k, (v, w) in enumerate([(0.0, 0.0), *scripted_controls(WEST_LOOP * LAPS)]):
         if k:
@@ -80,17 +81,23 @@ def drive(world: World, seed: int) -> tuple[np.ndarray, np.ndarray, dict[str, in
         res = localizer.update(odom_prev.between(odom), scan, curve_map, observed)
         odom_prev = odom
         statuses[res.quality.status.value] = statuses.get(res.quality.status.value, 0) + 1
+        truth = world.start.between(robot.true_pose)
         if (
             mapped_at is None
             or res.pose.distance_to(mapped_at) > INTEGRATE_EVERY[0]
             or abs(res.pose.theta - mapped_at.theta) > INTEGRATE_EVERY[1]
         ):
-            curve_map.integrate([c.transformed(res.pose) for c in observed])
+            at = truth if oracle_map else res.pose
+            curve_map.integrate([c.transformed(at) for c in observed])
             mapped_at = res.pose
-        truth = world.start.between(robot.true_pose)
-        err.append(res.pose.distance_to(truth))
-        err_odom.append(odom.distance_to(truth))
-    return np.array(err), np.array(err_odom), statuses
+        rows.append([*truth, *res.pose, *odom, v, w])
+    return np.array(rows), statuses
+
+
+def position_errors(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position errors [m] per step of the localizer and of dead reckoning, from `drive`'s rows."""
+    true, est, odom = rows[:, 0:2], rows[:, 3:5], rows[:, 6:8]
+    return np.hypot(*(est - true).T), np.hypot(*(odom - true).T)
 
 
 def rmse(e: np.ndarray) -> float:
@@ -114,7 +121,8 @@ NOT_MET = "issue 3 target not met for this seed: 0.082 m RMSE (seed 2, see above
     [0, 1, pytest.param(2, marks=pytest.mark.xfail(reason=NOT_MET, strict=True)), 3],
 )
 def test_scripted_drive_keeps_position_rmse_within_5cm(lirmm: World, seed: int) -> None:
-    err, err_odom, statuses = drive(lirmm, seed)
+    rows, statuses = drive(lirmm, seed)
+    err, err_odom = position_errors(rows)
     assert rmse(err) <= 0.05
     assert rmse(err_odom) >= 10 * 0.05  # dead reckoning drifts ≥ 10× the target ...
     assert rmse(err_odom) >= 10 * rmse(err)  # ... and ≥ 10× what localization keeps
