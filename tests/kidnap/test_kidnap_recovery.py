@@ -5,10 +5,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from kidnap_helpers import fit_curve, polyline_points, tree_through, world_curves
+from kidnap_helpers import arc_points, fit_curve, polyline_points, tree_through, world_curves
 
 from bsplam.geometry.se2 import Pose
 from bsplam.io.worldfile import load_world
+from bsplam.kidnap.landmarks import extract_landmarks
 from bsplam.kidnap.matching import Candidate
 from bsplam.kidnap.recovery import OldMap, RecoveryStatus, zone_signature
 
@@ -102,3 +103,34 @@ def test_a_room_with_a_rigid_copy_elsewhere_has_a_twin() -> None:
     assert len(cand.stored) >= 4
     assert old.has_twin(cand)
     assert not OLD_WEST.has_twin(_candidate(OLD_WEST, (7.9, -0.1), (14.1, 8.1)))
+
+
+CURVES_WORLD = load_world("curves")
+APSE = [  # the west of the curves world, every end a cut (seen at grazing incidence)
+    fit_curve(arc_points([6, 6], 6.0, math.pi / 2, 3 * math.pi / 2, 0.02)),  # the apse
+    fit_curve(arc_points([6, 6], 3.2, 2.3, 3.98, 0.02)),  # the curved screen
+    fit_curve(polyline_points([[6, 12], [11, 12]], 0.02)),  # the north wall
+    fit_curve(polyline_points([[6, 0], [9, -0.25]], 0.02)),  # the start of the wavy south wall
+]
+PILLARS = [fit_curve(arc_points(c, 0.3, 0.0, 2 * math.pi, 0.01)) for c in ([8.5, 3], [8.5, 9])]
+
+
+def test_a_new_map_too_poor_for_a_zone_is_found_from_an_anchor_and_its_curves() -> None:
+    """The new map holds fewer landmarks than a zone code needs (arcs too wide to give centres,
+    cut ends), yet the curve fit pinned on an anchor (a curve end) finds the old map."""
+    T = Pose(2.5, -1.0, -0.9)  # new map → old map
+    nodes = [(7, 6), (4.5, 2.5), (4.5, 9.5), (10, 9), (10, 3)]
+    old = OldMap(APSE + PILLARS, tree_through(CURVES_WORLD, nodes))
+    new = [c.transformed(T.inverse()) for c in APSE]
+    at = np.array([[4.5, 2.5], [7.0, 6.0], [4.5, 9.5]])
+    assert len(extract_landmarks(new)) < 3
+    r = old.relocalize(new, T.inverse_transform_points(at), _new_tree_in(CURVES_WORLD, at, T))
+    assert r.status is RecoveryStatus.RECOVERED
+    dxy, dth = _err(r.transform, T, (6.0, 6.0))
+    assert dxy <= 0.02 and dth <= 0.005
+    assert len(r.match.stored) < 3  # found from anchors, not from a zone code
+
+
+def _new_tree_in(world, world_xy: np.ndarray, T: Pose):
+    """The new SRT through world positions, in the new map frame (T: new → world)."""
+    return tree_through(world, world_xy).transformed(T.inverse())

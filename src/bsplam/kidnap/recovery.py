@@ -13,6 +13,7 @@ map cannot be found again: the paper then discards it (`OldMap.resolvable` is Fa
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
@@ -23,6 +24,7 @@ from scipy.spatial import cKDTree
 from bsplam.exploration.tree import Tree
 from bsplam.geometry.curve import Curve
 from bsplam.geometry.se2 import Pose
+from bsplam.kidnap.anchored import OldMapGrid, anchor_points, anchored_search
 from bsplam.kidnap.landmarks import extract_landmarks, landmark_positions
 from bsplam.kidnap.matching import (
     DISTINCT_M,
@@ -100,6 +102,8 @@ class OldMap:
         self.view = CurveView(self.curves)
         self._landmark_tree = cKDTree(self.landmarks) if len(self.landmarks) else None
         self._pairs: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # for `has_twin`
+        self._grid: OldMapGrid | None = None  # for `_by_anchors`, built on its first use
+        self._anchors = np.zeros((0, 2))  # ... with the old map's anchor points
 
     @property
     def resolvable(self) -> bool:
@@ -167,6 +171,41 @@ class OldMap:
         transform checked on all of `new_curves` (new map frame) and against what both lasers
         saw (`new_tree`: the new SRT, whose LSRs hold the new laser's view)."""
         landmarks = landmark_positions(extract_landmarks(new_curves))
+        found = self._by_signatures(new_curves, landmarks, centers, new_tree)
+        if found.status in (RecoveryStatus.RECOVERED, RecoveryStatus.AMBIGUOUS):
+            return found
+        robot = np.atleast_2d(centers)[0]
+        return self._by_anchors(new_curves, landmarks, robot, new_tree) or found
+
+    def _by_anchors(
+        self, new_curves: Sequence[Curve], landmarks: np.ndarray, robot: np.ndarray,
+        new_tree: Tree | None,
+    ) -> Relocalization | None:  # fmt: skip
+        """The fallback of `anchored`: the curves fitted from landmark anchors; None when it
+        confirms nothing."""
+        if self._grid is None:
+            self._grid = OldMapGrid(self.view, self.tree)
+            self._anchors = anchor_points(self.landmarks, self.curves)
+        res = anchored_search(
+            new_curves, anchor_points(landmarks, new_curves), robot, self._anchors, self.view,
+            self._grid, self.tree, new_tree,
+        )  # fmt: skip
+        if not res.confirmed:
+            return None
+        tried = tuple(
+            (Candidate(f.transform, o[None], n[None], math.nan, math.nan, (), True), f)
+            for f, o, n in res.confirmed
+        )
+        if len(tried) > 1:
+            return Relocalization(RecoveryStatus.AMBIGUOUS, candidates=tried)
+        cand, fit = tried[0]
+        return Relocalization(RecoveryStatus.RECOVERED, fit.transform, fit, cand, tried)
+
+    def _by_signatures(
+        self, new_curves: Sequence[Curve], landmarks: np.ndarray, centers: np.ndarray,
+        new_tree: Tree | None,
+    ) -> Relocalization:  # fmt: skip
+        """The paper's search: zone codes matched, each distinct transform checked."""
         sigs = [
             s for c in np.atleast_2d(centers) if (s := zone_signature(landmarks, c)) is not None
         ]
