@@ -42,7 +42,7 @@ OPEN_SPACE = Q(n_observed_curves=0, n_matched_curves=0, inlier_share=0.0)
 EMPTY_MAP = Q(nothing_to_match=True, corrected=False, n_matched_curves=0, inlier_share=0.0)
 NO_MAP_IN_VIEW = Q(nothing_to_match=True, corrected=False, n_matched_curves=0, inlier_share=0.0)
 SHORT_CURVES = Q(n_matched_curves=0, inlier_share=0.6)  # nothing paired, but the points fit
-PARTLY_WRONG = Q(corrected=False, n_matched_curves=4, inlier_share=0.75, map_agreement=0.45)
+PARTLY_WRONG = Q(corrected=False, n_matched_curves=4, inlier_share=0.75, map_agreement=0.75)
 MEDIOCRE = Q(n_matched_curves=2, inlier_share=0.4)  # corrected, but not tracking well
 
 
@@ -177,6 +177,20 @@ def test_chance_pairs_in_a_contradicting_view_do_not_associate() -> None:
     assert run([GOOD] * 5 + [CHANCE_PAIRS] * CONFIRM_SCANS) == [5 + CONFIRM_SCANS - 1]
     assert not does_not_associate(NEW_AREA)  # most points off the map, but the map in view agrees
     assert run([GOOD] * 5 + [NEW_AREA] * 20) == []
+
+
+def test_a_refused_fit_where_the_predicted_view_contradicts_the_map_is_a_kidnap() -> None:
+    """Office, a 1.2 m kidnap along a corridor: the refused fit put 0.99 of the points on the map
+    (at the true place, too far for a correction), while the beams at the predicted pose
+    confirmed 0.02-0.04 of the map in view."""
+    refused = Q(corrected=False, n_matched_curves=0, inlier_share=0.99, map_agreement=0.03)
+    assert does_not_associate(refused)
+    assert run([GOOD] * 5 + [refused] * 10) == [5 + CONFIRM_SCANS - 1]
+    assert run([GOOD] * 5 + [MEDIOCRE] + [refused] * 10) == []  # a run must follow tracking
+    # too little of the map tested, a single curve, or a view that mostly agrees: no say
+    assert not does_not_associate(replace(refused, map_tested=20))
+    assert not does_not_associate(replace(refused, n_observed_curves=1))
+    assert not does_not_associate(replace(refused, map_agreement=0.75))
 
 
 def test_a_rejected_fit_in_an_agreeing_view_is_no_kidnap() -> None:

@@ -21,6 +21,10 @@ Beyond the paper, so that full runs without a kidnap never trip it:
   the map at 92-96 % (false alarms after correct merges), and the heading-jump sign caught every
   look-alike kidnap logged;
 - no curve paired is no kidnap while the beams confirm most of the map in view;
+- a refused correction is a non-associating scan when the beams, at the predicted pose, confirm
+  < `CONTRADICTED_VIEW` of the map in view, whatever share of the points the refused fit put on
+  the map elsewhere (a short kidnap along a corridor: the fit found the true place, too far to
+  be accepted as a correction, and the prediction's view contradicts the map);
 - a few curves paired by chance (a fresh place has look-alike wall pieces) still do not associate
   when most points lie off the map and the beams contradict much of the map in view;
 - the view contradicts the map (`view_contradicted`): the scan fits some map walls (a parallel
@@ -99,20 +103,26 @@ def does_not_associate(q: QualityLike) -> bool:
         return not q.map_agreement >= AGREEING_VIEW  # NaN (nothing tested): no say
     if q.inlier_share < LOST_MAX_INLIERS and q.map_agreement < AGREEING_VIEW:
         return True  # the few pairs are chance ones: the beams go through the map (NaN: no say)
+    if not q.corrected and _view_tested(q) and q.map_agreement < CONTRADICTED_VIEW:
+        return True  # a refused correction where the beams go through the map in view at the
+    # predicted pose: the robot is not where it thinks, however well the refused fit elsewhere
+    # explained the points (office after a 1.2 m kidnap: 0.99 of them, 0.02-0.04 agreement)
     rejected = not q.corrected and q.inlier_share < REJECTED_MAX_INLIERS
     return rejected and not q.map_agreement >= AGREEING_VIEW  # a rejection in an agreeing view:
     # the fit failed, not the place (twin-wings seed 2: 0.49 of the points, 0.96-0.98 agreement)
 
 
+def _view_tested(q: QualityLike) -> bool:
+    """Enough of the map in view tested by the beams, and enough observed curves, to judge it."""
+    return (
+        q.n_observed_curves >= CONTRADICTED_MIN_CURVES and q.map_tested >= CONTRADICTED_MIN_TESTED
+    )
+
+
 def view_contradicted(q: QualityLike) -> bool:
     """True when a corrected scan's beams go through much of the map in view: the scan fits some
     walls, but not the place the map has there."""
-    return (
-        q.corrected
-        and q.n_observed_curves >= CONTRADICTED_MIN_CURVES
-        and q.map_tested >= CONTRADICTED_MIN_TESTED
-        and q.map_agreement < CONTRADICTED_VIEW
-    )
+    return q.corrected and _view_tested(q) and q.map_agreement < CONTRADICTED_VIEW
 
 
 def tracks(q: QualityLike) -> bool:
