@@ -2,14 +2,20 @@
 
 A new map built along smooth curved walls may hold one or two landmarks for a long time (curves
 world: 35 m of new curve, 1-3 landmarks, while a zone code needs 3 within a node's reach). The
-curves themselves are then the evidence: each new landmark is put on each old landmark, the new
-map turned about it in steps of `ROT_STEP_RAD`, and each such transform scored by how many of
-the new curves' samples land near old curves, less those landing where the old laser saw free
-space (grids of the old map: one lookup per sample). Curve ends, cut ones too, serve as anchors beside the landmarks: a wall end seen
-at grazing incidence is flagged a cut in one map and may be one in both. The best distinct transforms go to the paper's final fit (`merge.final_check`: the
-point-to-curve refinement, the overlap and what both lasers saw), with a larger overlap required
-than after a landmark match (`MIN_OVERLAP_M`): the landmarks that would have vouched for the
-transform are missing. Only one confirmed transform is a recovery; two are look-alike places.
+curves themselves are then the evidence: each new anchor is put on each old one, the new map
+turned about it in steps of `ROT_STEP_RAD`, and each such transform scored by how many of the
+new curves' samples land near old curves, less those landing where the old laser saw free space
+(grids of the old map: one lookup per sample). Anchors are the landmarks and every curve end,
+cut ones too: a wall end seen at grazing incidence or next to a no-return beam is flagged a cut,
+in one map or in both. The best distinct transforms go to the paper's final fit
+(`merge.final_check`: the point-to-curve refinement, the overlap and what both lasers saw).
+Two transforms the final fit confirms, each overlapping the old curves about as much, are
+look-alike places: wait. A single one is merged only
+under stricter terms than after a landmark match, for the landmarks that would have vouched for
+it: `MIN_OVERLAP_M` of new curve on old curves and at most `MAX_CONTRADICTION_M` of contradiction
+(the east wing of twin-wings turned by half a turn fits the west one at 0.956 agreement, but
+with 1.7 m of new wall where the old laser saw through). Stricter terms only delay a merge:
+the look-alike test counts every transform the final fit confirms.
 """
 
 from __future__ import annotations
@@ -25,7 +31,7 @@ from bsplam.exploration.tree import Tree
 from bsplam.geometry.curve import Curve
 from bsplam.geometry.se2 import Pose
 from bsplam.kidnap.landmarks import DEDUP_M
-from bsplam.kidnap.matching import transforms_differ
+from bsplam.kidnap.matching import RIVAL_RATIO, transforms_differ
 from bsplam.kidnap.merge import (
     CONTRADICTION_MARGIN_M,
     CurveView,
@@ -44,15 +50,34 @@ MAX_NEW_ANCHORS = 6  # new anchor points tried: those nearest the robot
 MAX_FITTED = 12  # best distinct coarse transforms sent to the final fit
 MIN_OVERLAP_M = 5.0  # [m] new curve on old curves needed without a landmark match: 2.5× the
 # landmark path's 2 m, for the landmarks that are missing
+MAX_CONTRADICTION_M = 0.5  # [m] ... and at most this much contradiction (10 samples): the right
+# transforms measured in the curves world 0.05-0.42 m, wrong ones 1.7 m and more
 
 
 @dataclass(frozen=True, eq=False)
 class AnchoredResult:
-    """`confirmed`: the distinct confirmed transforms (new map → old map) with their fits and the
-    anchor landmark pair (old, new) each came from; `tried`: every fit made."""
+    """`confirmed`: the distinct transforms (new map → old map) the final fit confirmed, with
+    their fits and the anchor pair (old, new) each came from; `tried`: the fits made."""
 
     confirmed: tuple[tuple[FinalFit, np.ndarray, np.ndarray], ...]
     tried: int
+
+    @property
+    def rivals(self) -> tuple[tuple[FinalFit, np.ndarray, np.ndarray], ...]:
+        """The confirmed transforms, best overlap first, that overlap at least `RIVAL_RATIO` as
+        much as the best (a short straight piece fits along any wall: no rival place)."""
+        ranked = sorted(self.confirmed, key=lambda c: -c[0].overlap_m)
+        return tuple(c for c in ranked if c[0].overlap_m >= RIVAL_RATIO * ranked[0][0].overlap_m)
+
+    @property
+    def accepted(self) -> tuple[FinalFit, np.ndarray, np.ndarray] | None:
+        """The one confirmed transform without rival, when it meets the stricter terms."""
+        rivals = self.rivals
+        if len(rivals) != 1:
+            return None
+        fit = rivals[0][0]
+        strict = fit.overlap_m >= MIN_OVERLAP_M and fit.contradiction_m <= MAX_CONTRADICTION_M
+        return rivals[0] if strict else None
 
 
 def anchor_points(landmarks: np.ndarray, curves: Sequence[Curve]) -> np.ndarray:
@@ -160,7 +185,7 @@ def anchored_search(
     confirmed: list[tuple[FinalFit, np.ndarray, np.ndarray]] = []
     for T, (i, k) in zip(picked, rows):
         fit = final_check(new_curves, view, T, old_tree, new_tree)
-        if not (fit.confirmed and fit.overlap_m >= MIN_OVERLAP_M):
+        if not fit.confirmed:
             continue
         if all(transforms_differ(f.transform, fit.transform, centre) for f, _, _ in confirmed):
             confirmed.append((fit, old_landmarks[i], new_landmarks[k]))

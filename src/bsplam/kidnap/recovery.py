@@ -182,7 +182,7 @@ class OldMap:
         new_tree: Tree | None,
     ) -> Relocalization | None:  # fmt: skip
         """The fallback of `anchored`: the curves fitted from landmark anchors; None when it
-        confirms nothing."""
+        accepts nothing (several confirmed transforms: ambiguous)."""
         if self._grid is None:
             self._grid = OldMapGrid(self.view, self.tree)
             self._anchors = anchor_points(self.landmarks, self.curves)
@@ -190,14 +190,14 @@ class OldMap:
             new_curves, anchor_points(landmarks, new_curves), robot, self._anchors, self.view,
             self._grid, self.tree, new_tree,
         )  # fmt: skip
-        if not res.confirmed:
-            return None
         tried = tuple(
             (Candidate(f.transform, o[None], n[None], math.nan, math.nan, (), True), f)
-            for f, o, n in res.confirmed
+            for f, o, n in res.rivals
         )
         if len(tried) > 1:
             return Relocalization(RecoveryStatus.AMBIGUOUS, candidates=tried)
+        if res.accepted is None:
+            return None
         cand, fit = tried[0]
         return Relocalization(RecoveryStatus.RECOVERED, fit.transform, fit, cand, tried)
 
