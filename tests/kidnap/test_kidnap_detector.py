@@ -184,13 +184,24 @@ def test_a_refused_fit_where_the_predicted_view_contradicts_the_map_is_a_kidnap(
     (at the true place, too far for a correction), while the beams at the predicted pose
     confirmed 0.02-0.04 of the map in view."""
     refused = Q(corrected=False, n_matched_curves=0, inlier_share=0.99, map_agreement=0.03)
-    assert does_not_associate(refused)
+    assert view_contradicted(refused)
     assert run([GOOD] * 5 + [refused] * 10) == [5 + CONFIRM_SCANS - 1]
     assert run([GOOD] * 5 + [MEDIOCRE] + [refused] * 10) == []  # a run must follow tracking
     # too little of the map tested, a single curve, or a view that mostly agrees: no say
-    assert not does_not_associate(replace(refused, map_tested=20))
-    assert not does_not_associate(replace(refused, n_observed_curves=1))
-    assert not does_not_associate(replace(refused, map_agreement=0.75))
+    assert not view_contradicted(replace(refused, map_tested=20))
+    assert not view_contradicted(replace(refused, n_observed_curves=1))
+    assert not view_contradicted(replace(refused, map_agreement=0.75))
+
+
+def test_a_map_wrong_in_view_while_tracking_is_no_kidnap() -> None:
+    """lirmm, frontier explorer, no kidnap: tracked at 0.99 of the points while the beams confirmed
+    0.47-0.54 of a drifted map in view, then one refused correction and two corrected scans in that
+    view. The contradiction is not new, so it begins no run."""
+    sliding = [replace(GOOD, map_agreement=0.75)] * 3  # the agreement slid down as the map drifted
+    wrong_map = replace(GOOD, map_agreement=0.5)
+    refused = Q(corrected=False, n_matched_curves=2, inlier_share=0.94, map_agreement=0.47)
+    assert run([GOOD] * 5 + sliding + [wrong_map] * 5 + [refused] + [wrong_map] * 10) == []
+    assert run([GOOD] * 5 + [refused] * 3) == [5 + CONFIRM_SCANS - 1]  # a sudden one is
 
 
 def test_a_rejected_fit_in_an_agreeing_view_is_no_kidnap() -> None:

@@ -21,14 +21,11 @@ Beyond the paper, so that full runs without a kidnap never trip it:
   the map at 92-96 % (false alarms after correct merges), and the heading-jump sign caught every
   look-alike kidnap logged;
 - no curve paired is no kidnap while the beams confirm most of the map in view;
-- a refused correction is a non-associating scan when the beams, at the predicted pose, confirm
-  < `CONTRADICTED_VIEW` of the map in view, whatever share of the points the refused fit put on
-  the map elsewhere (a short kidnap along a corridor: the fit found the true place, too far to
-  be accepted as a correction, and the prediction's view contradicts the map);
 - a few curves paired by chance (a fresh place has look-alike wall pieces) still do not associate
   when most points lie off the map and the beams contradict much of the map in view;
-- the view contradicts the map (`view_contradicted`): the scan fits some map walls (a parallel
-  corridor, a look-alike room) but its beams pass through much of the rest of the map in view.
+- the view contradicts the map (`view_contradicted`, the correction applied or refused): the scan
+  fits some map walls (a parallel corridor, a look-alike room, or the true place too far away for
+  a correction) but its beams pass through much of the rest of the map in view.
   It counts as a non-associating scan only inside a run begun right after a tracking scan whose
   view agreed (a jump of the agreement, not a slow slide of a drifting estimate), and it begins
   such a run only when the correction stayed small: a snap of the estimate onto look-alike walls
@@ -65,7 +62,7 @@ REJECTED_MAX_INLIERS = 0.5  # a rejected correction with < 50 % of the points on
 # (a rejection with most points on the map is the map disagreeing in part: 0.72-0.99 measured)
 JUMP_RAD = 0.25  # [rad] one-step heading correction that is a kidnap: 0.31-0.83 measured when the
 # localization snapped after kidnaps in twin-wings; ≤ 0.13 over four full runs without one
-CONTRADICTED_VIEW = 0.7  # a corrected scan whose beams confirm < 70 % of the map in view (the rest
+CONTRADICTED_VIEW = 0.7  # a scan whose beams confirm < 70 % of the map in view (the rest
 # goes through mapped walls) contradicts the map: 0.50-0.68 measured in the first scans after three
 # kidnaps into look-alike corridors (lirmm, office) that fitted 0.9-1.0 of the points; ...
 CONTRADICTED_MIN_TESTED = 40  # ... judged on ≥ 40 tested map samples (4 m of wall; 49-128 there)
@@ -103,10 +100,6 @@ def does_not_associate(q: QualityLike) -> bool:
         return not q.map_agreement >= AGREEING_VIEW  # NaN (nothing tested): no say
     if q.inlier_share < LOST_MAX_INLIERS and q.map_agreement < AGREEING_VIEW:
         return True  # the few pairs are chance ones: the beams go through the map (NaN: no say)
-    if not q.corrected and _view_tested(q) and q.map_agreement < CONTRADICTED_VIEW:
-        return True  # a refused correction where the beams go through the map in view at the
-    # predicted pose: the robot is not where it thinks, however well the refused fit elsewhere
-    # explained the points (office after a 1.2 m kidnap: 0.99 of them, 0.02-0.04 agreement)
     rejected = not q.corrected and q.inlier_share < REJECTED_MAX_INLIERS
     return rejected and not q.map_agreement >= AGREEING_VIEW  # a rejection in an agreeing view:
     # the fit failed, not the place (twin-wings seed 2: 0.49 of the points, 0.96-0.98 agreement)
@@ -120,9 +113,11 @@ def _view_tested(q: QualityLike) -> bool:
 
 
 def view_contradicted(q: QualityLike) -> bool:
-    """True when a corrected scan's beams go through much of the map in view: the scan fits some
-    walls, but not the place the map has there."""
-    return q.corrected and _view_tested(q) and q.map_agreement < CONTRADICTED_VIEW
+    """True when the scan's beams go through much of the map in view: the scan fits some walls,
+    but not the place the map has there. Corrected or refused: a refused fit may explain the points
+    well elsewhere (office after a 1.2 m kidnap along a corridor: 0.99 of them at the true place,
+    too far for a correction, with 0.02-0.04 of the map in view confirmed at the prediction)."""
+    return _view_tested(q) and q.map_agreement < CONTRADICTED_VIEW
 
 
 def tracks(q: QualityLike) -> bool:
@@ -179,7 +174,9 @@ class KidnapDetector:
         moved = correction is not None and math.hypot(correction.x, correction.y) > JUMP_M
         lost = does_not_associate(quality) or (moved and self._tracking and not tracks(quality))
         # a contradicted view begins a run only where the estimate stayed put: after a jump of
-        # the estimate onto a good fit, the localization moved, not the robot
+        # the estimate onto a good fit, the localization moved, not the robot; and only right
+        # after a view that agreed: a map wrong in view is no kidnap (lirmm's drifted east half,
+        # tracked at 0.99 of the points with 0.47-0.54 agreement, then one refused correction)
         contradicted = view_contradicted(quality) and (
             self.suspect_count > 0 or (self._agreeing and not moved)
         )
