@@ -135,35 +135,36 @@ class OldMapGrid:
 
 def anchored_search(
     new_curves: Sequence[Curve],
-    new_landmarks: np.ndarray,
+    new_anchors: np.ndarray,
     robot: np.ndarray,
-    old_landmarks: np.ndarray,
+    old_anchors: np.ndarray,
     view: CurveView,
     grid: OldMapGrid,
     old_tree: Tree | None,
     new_tree: Tree | None,
 ) -> AnchoredResult:
-    """The curve-fit search from landmark anchors: `new_landmarks` (n, 2) in the new map frame
-    (the `MAX_NEW_ANCHORS` nearest `robot` (2,) are used), `old_landmarks` (m, 2) in the old."""
-    if not len(new_landmarks) or not len(old_landmarks) or not new_curves:
+    """The curve-fit search from anchor points (`anchor_points`): `new_anchors` (n, 2) in the new
+    map frame (the `MAX_NEW_ANCHORS` nearest `robot` (2,) are used), `old_anchors` (m, 2) in the
+    old."""
+    if not len(new_anchors) or not len(old_anchors) or not new_curves:
         return AnchoredResult((), 0)
     P = sample_curves(new_curves, SCORE_SPACING_M)
     if len(P) > MAX_SCORE_SAMPLES:
         P = P[np.linspace(0, len(P) - 1, MAX_SCORE_SAMPLES).round().astype(int)]
     if len(P) * SCORE_SPACING_M < MIN_OVERLAP_M:
         return AnchoredResult((), 0)
-    near = np.argsort(np.hypot(*(new_landmarks - robot).T))[:MAX_NEW_ANCHORS]
+    near = np.argsort(np.hypot(*(new_anchors - robot).T))[:MAX_NEW_ANCHORS]
     th = np.arange(0.0, 2 * math.pi, ROT_STEP_RAD)
     c, s = np.cos(th), np.sin(th)
     hyps = []  # rows x, y, θ, hits, hits - contradictions, old index, new index
     for k in near:
-        Q = P - new_landmarks[k]
+        Q = P - new_anchors[k]
         rot = np.stack([c[:, None] * Q[:, 0] - s[:, None] * Q[:, 1],
                         s[:, None] * Q[:, 0] + c[:, None] * Q[:, 1]], -1)  # fmt: skip
         # (R, K, 2) turned about the anchor; + each old landmark: (m, R, K, 2)
-        hit, free = grid.score(rot[None] + old_landmarks[:, None, None, :])  # (m, R)
-        lm = new_landmarks[k]
-        t = old_landmarks[:, None, :] - np.stack([c * lm[0] - s * lm[1], s * lm[0] + c * lm[1]], -1)
+        hit, free = grid.score(rot[None] + old_anchors[:, None, None, :])  # (m, R)
+        lm = new_anchors[k]
+        t = old_anchors[:, None, :] - np.stack([c * lm[0] - s * lm[1], s * lm[0] + c * lm[1]], -1)
         m, R = hit.shape
         hyps.append(np.column_stack([
             t.reshape(-1, 2), np.tile(th, m), hit.ravel(), (hit - free).ravel(),
@@ -188,5 +189,5 @@ def anchored_search(
         if not fit.confirmed:
             continue
         if all(transforms_differ(f.transform, fit.transform, centre) for f, _, _ in confirmed):
-            confirmed.append((fit, old_landmarks[i], new_landmarks[k]))
+            confirmed.append((fit, old_anchors[i], new_anchors[k]))
     return AnchoredResult(tuple(confirmed), len(picked))

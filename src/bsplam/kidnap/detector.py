@@ -105,19 +105,16 @@ def does_not_associate(q: QualityLike) -> bool:
     # the fit failed, not the place (twin-wings seed 2: 0.49 of the points, 0.96-0.98 agreement)
 
 
-def _view_tested(q: QualityLike) -> bool:
-    """Enough of the map in view tested by the beams, and enough observed curves, to judge it."""
-    return (
-        q.n_observed_curves >= CONTRADICTED_MIN_CURVES and q.map_tested >= CONTRADICTED_MIN_TESTED
-    )
-
-
 def view_contradicted(q: QualityLike) -> bool:
     """True when the scan's beams go through much of the map in view: the scan fits some walls,
     but not the place the map has there. Corrected or refused: a refused fit may explain the points
     well elsewhere (office after a 1.2 m kidnap along a corridor: 0.99 of them at the true place,
     too far for a correction, with 0.02-0.04 of the map in view confirmed at the prediction)."""
-    return _view_tested(q) and q.map_agreement < CONTRADICTED_VIEW
+    return (
+        q.n_observed_curves >= CONTRADICTED_MIN_CURVES
+        and q.map_tested >= CONTRADICTED_MIN_TESTED
+        and q.map_agreement < CONTRADICTED_VIEW
+    )
 
 
 def tracks(q: QualityLike) -> bool:

@@ -17,6 +17,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
+from functools import cached_property
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -102,8 +103,6 @@ class OldMap:
         self.view = CurveView(self.curves)
         self._landmark_tree = cKDTree(self.landmarks) if len(self.landmarks) else None
         self._pairs: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # for `has_twin`
-        self._grid: OldMapGrid | None = None  # for `_by_anchors`, built on its first use
-        self._anchors = np.zeros((0, 2))  # ... with the old map's anchor points
 
     @property
     def resolvable(self) -> bool:
@@ -177,18 +176,21 @@ class OldMap:
         robot = np.atleast_2d(centers)[0]
         return self._by_anchors(new_curves, landmarks, robot, new_tree) or found
 
+    @cached_property
+    def _anchor_grid(self) -> tuple[OldMapGrid, np.ndarray]:
+        """The old map's grids and anchor points for `_by_anchors`, built on its first use."""
+        return OldMapGrid(self.view, self.tree), anchor_points(self.landmarks, self.curves)
+
     def _by_anchors(
         self, new_curves: Sequence[Curve], landmarks: np.ndarray, robot: np.ndarray,
         new_tree: Tree | None,
     ) -> Relocalization | None:  # fmt: skip
         """The fallback of `anchored`: the curves fitted from landmark anchors; None when it
         accepts nothing (several confirmed transforms: ambiguous)."""
-        if self._grid is None:
-            self._grid = OldMapGrid(self.view, self.tree)
-            self._anchors = anchor_points(self.landmarks, self.curves)
+        grid, old_anchors = self._anchor_grid
         res = anchored_search(
-            new_curves, anchor_points(landmarks, new_curves), robot, self._anchors, self.view,
-            self._grid, self.tree, new_tree,
+            new_curves, anchor_points(landmarks, new_curves), robot, old_anchors, self.view,
+            grid, self.tree, new_tree,
         )  # fmt: skip
         tried = tuple(
             (Candidate(f.transform, o[None], n[None], math.nan, math.nan, (), True), f)
