@@ -10,8 +10,8 @@
   last `END_REDRAW_M` of a cut end the observation runs past is redrawn from the observation (a
   cut end is one far view's least determined stretch: frozen at the curve's weight, each extension
   of a curved wall added its end effect, a hook the pose then followed), though it still vetoes
-  a union that misses it. A real end of either curve ends the union (cutting back at most
-  `END_CUTBACK_MAX_M`: a longer stretch shows that end false): the other's samples beyond
+  a union that misses it. A real end of either curve ends the union (cutting a better-seen curve back
+  by at most `END_CUTBACK_MAX_M`: a longer stretch shows that end false): the other's samples beyond
   it are dropped (so a distant view that rounded a corner is cut back when a closer one sees the
   corner). An unmatched observation is added. Map curves that come to overlap (one wall grown
   from both sides, or bridged by an observation) pass the merge test and are merged the same way:
@@ -58,10 +58,10 @@ EXTEND_MAX_TURN = math.radians(30.0)  # [rad] past a map curve's end, an observa
 # while its direction stays this close to the curve's end direction (a corner turns ≥ 40°)
 END_REDRAW_M = 0.5  # [m] a cut end's stretch an observation running past it redraws (about the
 # span of a cubic's end effect at KNOT_SPACING_M)
-END_CUTBACK_MAX_M = 0.5  # [m] the most of a curve another's real end cuts back: a distant view
+END_CUTBACK_MAX_M = 0.5  # [m] the most of a better-seen curve another's real end cuts back: a view
 # rounds a corner by a few tenths; lirmm seed 0 had a 0.67 m view's end cut 3.49 m off a 3.64 m
-# wall seen 20 times (the direction test fooled by the view's hooked end), and the pose then
-# followed the damaged map
+# wall seen 20 times, and on office seed 0 such a cut (past a view's hooked end, which fooled the
+# straight-run-on test) made the next correction jump 0.39 m onto the damaged map
 END_OVERRULE_M = 0.3  # [m] a curve running on straight (within EXTEND_MAX_TURN) this far past the
 # other's real end shows that end false (a wall end seen past a grazing, distant view): it extends
 # the union there; a shorter run past it is the rounding of a corner or noise and is cut back
@@ -321,7 +321,8 @@ def union_fit(
     `EXTEND_MAX_TURN`: an observation that rounds a corner does not drag the wall round it. A real
     end of either curve ends the union there: the other curve's samples beyond it are dropped (a
     first, distant view that rounded a corner is cut back where a later view saw the corner),
-    up to END_CUTBACK_MAX_M of them; past that the end is taken for false.
+    up to END_CUTBACK_MAX_M of them when that curve is the better-seen one; past that the end is
+    taken for false.
     None when the cubic misses the union's samples by more than `UNION_MAX_RMS_M` (RMS): the two
     are not one smooth curve after all (two sides of a pillar, a wall and its reflection...)."""
     proj = base.project(other.points)
