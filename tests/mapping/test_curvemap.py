@@ -106,21 +106,6 @@ def test_a_false_real_end_is_overruled_by_a_wall_seen_running_on() -> None:
         assert wall.endpoints[0, 0] < 0.5 and wall.start_is_end and not wall.end_is_end
 
 
-def test_a_short_view_with_a_real_end_does_not_erase_a_long_curved_wall() -> None:
-    # a wall bending through 90° on a 2 m radius (3.1 m, seen 20 times), then a 0.6 m view of
-    # its first stretch flagged a real end where it stops: the wall turns away beyond that end
-    # (no straight run-on to overrule it), yet metres of wall are not cut back to a view's end
-    ang = np.linspace(0.0, math.pi / 2, 300)
-    arc = np.column_stack([2.0 * np.cos(ang), 2.0 * np.sin(ang)])
-    cmap = CurveMap()
-    for _ in range(20):
-        cmap.integrate([fit_points(arc, 0.01)])
-    short = arc[ang <= 0.3]
-    cmap.integrate([fit_points(short, 0.01, False, True)])
-    (wall,) = cmap.curves
-    assert wall.length > 3.0
-
-
 def test_a_real_end_cuts_back_a_short_overshoot() -> None:
     # a closer view ends the wall at x = 2.0; the map's 0.2 m past it is rounding, not wall
     cmap = CurveMap()

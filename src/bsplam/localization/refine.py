@@ -52,13 +52,12 @@ SETTLED_STEP = 1e-3  # [m | rad] a wider round that moves less than this jumps t
 MIN_USED_POINTS = 10  # fewer pairs than this in a round: no correction
 INLIER_DISTANCE = 0.05  # [m] a laser point this close to a map curve is an inlier: 5 σ of the near
 # noise, ~1.5 σ at 4 m
-END_WEIGHT = 8.0  # [equivalent points] an associated pair of real ends (a door jamb, a corner).
-# In tracking the 2 % ratio decides: along a corridor the best direction holds ~800 equivalent
-# points (lirmm seed 0, median over 6 000 scans), a threshold of ~16, so two or three jamb pairs
-# make the direction along the wall observable (at 3 it took six). Over 4 worlds × seeds 0-2
-# (`benchmarks/variants.py`, with the map's cut-back limit `END_CUTBACK_MAX_M`) mean ATE went
-# lirmm 0.107 → 0.099, curves 0.208 → 0.192, office 0.024 → 0.021, twin-wings 0.068 → 0.068 m;
-# without that limit office seed 0 jumped 0.39 m onto a wall a merge had cut back
+END_WEIGHT = 3.0  # [equivalent points] an associated pair of real ends (a door jamb, a corner):
+# about the beams a 0.1 m jamb face returns at 2 m. Above DEGENERATE_EIGENVALUE, but in tracking
+# the 2 % ratio rules: along a corridor the best direction holds ~800 equivalent points (lirmm
+# seed 0, median over 6 000 scans), a threshold of ~16, so a lone jamb pair leaves the direction
+# along the wall unobservable and several are needed. 8 was tried: 12 runs (4 worlds, seeds 0-2)
+# moved both ways (office seed 0: a 0.39 m pose jump onto a damaged wall, 3 collisions)
 MIN_NORMAL_COS = math.cos(math.radians(45.0))  # a laser point pairs only with map samples whose
 # normal is within 45° of its own surface normal: a wrong pair (a wall end across a corner) is 90°
 # off, while the point normals below err by ≤ ~10° (4 cm noise over a 0.3 m chord at 4 m)

@@ -10,8 +10,7 @@
   last `END_REDRAW_M` of a cut end the observation runs past is redrawn from the observation (a
   cut end is one far view's least determined stretch: frozen at the curve's weight, each extension
   of a curved wall added its end effect, a hook the pose then followed), though it still vetoes
-  a union that misses it. A real end of either curve ends the union (cutting a better-seen curve back
-  by at most `END_CUTBACK_MAX_M`: a longer stretch shows that end false): the other's samples beyond
+  a union that misses it. A real end of either curve ends the union: the other's samples beyond
   it are dropped (so a distant view that rounded a corner is cut back when a closer one sees the
   corner). An unmatched observation is added. Map curves that come to overlap (one wall grown
   from both sides, or bridged by an observation) pass the merge test and are merged the same way:
@@ -58,10 +57,6 @@ EXTEND_MAX_TURN = math.radians(30.0)  # [rad] past a map curve's end, an observa
 # while its direction stays this close to the curve's end direction (a corner turns ≥ 40°)
 END_REDRAW_M = 0.5  # [m] a cut end's stretch an observation running past it redraws (about the
 # span of a cubic's end effect at KNOT_SPACING_M)
-END_CUTBACK_MAX_M = 0.5  # [m] the most of a better-seen curve another's real end cuts back: a view
-# rounds a corner by a few tenths; lirmm seed 0 had a 0.67 m view's end cut 3.49 m off a 3.64 m
-# wall seen 20 times, and on office seed 0 such a cut (past a view's hooked end, which fooled the
-# straight-run-on test) made the next correction jump 0.39 m onto the damaged map
 END_OVERRULE_M = 0.3  # [m] a curve running on straight (within EXTEND_MAX_TURN) this far past the
 # other's real end shows that end false (a wall end seen past a grazing, distant view): it extends
 # the union there; a shorter run past it is the rounding of a corner or noise and is cut back
@@ -320,9 +315,7 @@ def union_fit(
     Past base's ends, other's samples extend it only while they keep base's end direction within
     `EXTEND_MAX_TURN`: an observation that rounds a corner does not drag the wall round it. A real
     end of either curve ends the union there: the other curve's samples beyond it are dropped (a
-    first, distant view that rounded a corner is cut back where a later view saw the corner),
-    up to END_CUTBACK_MAX_M of them when that curve is the better-seen one; past that the end is
-    taken for false.
+    first, distant view that rounded a corner is cut back where a later view saw the corner).
     None when the cubic misses the union's samples by more than `UNION_MAX_RMS_M` (RMS): the two
     are not one smooth curve after all (two sides of a pillar, a wall and its reflection...)."""
     proj = base.project(other.points)
@@ -336,18 +329,16 @@ def union_fit(
     keep_o = _extension(other, inside, base)
     keep_b = np.ones(len(base.s), dtype=bool)
     a, b = base.curve, other.curve
-    b_firm = base_weight > other_weight  # the better-seen curve is not cut back far by the other
     if b.start_is_end and not _runs_on(base, base.s < pos[0] - tol, -other.tangents[0]):
-        keep_b &= _cut_back(base.s, base.s < pos[0] - tol, b_firm)
+        keep_b &= base.s >= pos[0] - tol
     if b.end_is_end and not _runs_on(base, base.s > pos[-1] + tol, other.tangents[-1]):
-        keep_b &= _cut_back(base.s, base.s > pos[-1] + tol, b_firm)
-    o_firm = other_weight > base_weight
+        keep_b &= base.s <= pos[-1] + tol
     if a.start_is_end and not _runs_on(other, keep_o & (pos < -tol), -base.tangents[0], pos):
-        keep_o &= _cut_back(pos, pos < -tol, o_firm)
+        keep_o &= pos >= -tol
     if a.end_is_end and not _runs_on(
         other, keep_o & (pos > base.s[-1] + tol), base.tangents[-1], pos
     ):
-        keep_o &= _cut_back(pos, pos > base.s[-1] + tol, o_firm)
+        keep_o &= pos <= base.s[-1] + tol
     redrawn = keep_b & _redrawn_ends(base, pos, keep_o, tol)
     keep_b &= ~redrawn
     u = np.concatenate([base.s[keep_b], pos[keep_o]])
@@ -373,16 +364,6 @@ def union_fit(
     start = _end_flag(_reach(ub, 0), _reach(uo, 0), flags_b[0], flags_o[0], tol)
     end = _end_flag(_reach(ub, 1), _reach(uo, 1), flags_b[1], flags_o[1], tol)
     return Curve(DEGREE, t, P, start, end)
-
-
-def _cut_back(u: np.ndarray, beyond: np.ndarray, firm: bool) -> np.ndarray:
-    """Keep-mask for a curve (sample positions `u` [m]) that the other's real end would cut back
-    where `beyond`: cut, unless the curve is `firm` (seen more often than the other) and that
-    stretch is longer than END_CUTBACK_MAX_M (the end is false: one view does not erase metres
-    of a wall seen many times)."""
-    if not firm or np.count_nonzero(beyond) < 2 or float(np.ptp(u[beyond])) <= END_CUTBACK_MAX_M:
-        return ~beyond
-    return np.ones(len(u), dtype=bool)
 
 
 def _redrawn_ends(
