@@ -56,8 +56,8 @@ END_WEIGHT = 3.0  # [equivalent points] an associated pair of real ends (a door 
 # about the beams a 0.1 m jamb face returns at 2 m. Above DEGENERATE_EIGENVALUE, but in tracking
 # the 2 % ratio rules: along a corridor the best direction holds ~800 equivalent points (lirmm
 # seed 0, median over 6 000 scans), a threshold of ~16, so a lone jamb pair leaves the direction
-# along the wall unobservable and several are needed. 8 was tried: 12 runs (4 worlds, seeds 0-2)
-# moved both ways (office seed 0: a 0.39 m pose jump onto a damaged wall, 3 collisions)
+# along the wall unobservable and several are needed. 8 was tried, alone and with a limit on
+# how far a real end cuts a wall back: README, Known limits, has what each did
 MIN_NORMAL_COS = math.cos(math.radians(45.0))  # a laser point pairs only with map samples whose
 # normal is within 45° of its own surface normal: a wrong pair (a wall end across a corner) is 90°
 # off, while the point normals below err by ≤ ~10° (4 cm noise over a 0.3 m chord at 4 m)
