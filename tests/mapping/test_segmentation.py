@@ -169,3 +169,27 @@ def test_noise_model_follows_the_laser() -> None:
     assert (noisy.sigma_near, noisy.sigma_rel) == (0.04, 0.04)
     assert len(segment_scan(scan)) == 2
     assert len(segment_scan(scan, noisy)) == 1
+
+
+def test_a_far_return_beside_a_wall_seen_along_the_beam_is_a_break() -> None:
+    # the 4 m wall's points lie along the beams, so anything farther along them lines up with
+    # it: a 12.6 m return in the next beam must still end the run (it drew a wall across rooms)
+    # beams 331-345 of mit-csail's scan 418 (77° is beam 334), the rest a far wall
+    a = np.radians(-90.0 + 0.5 * np.arange(361))
+    r = np.full(361, 12.5)
+    r[331:346] = [3.1, 1.33, 1.33, 3.69, 3.86, 4.08, 4.22, 12.61, 12.59, 1.34, 1.33, 12.56, 12.55,
+                  12.55, 12.53]  # fmt: skip
+    scan = Scan(r, float(a[0]), math.radians(0.5), 0.02, 80.0)
+    for run in segment_scan(scan):
+        beams = r[run.first_beam : run.last_beam + 1]
+        assert not (beams.min() < 5.0 < beams.max()), (run.first_beam, run.last_beam, beams)
+
+
+def test_a_range_spike_on_a_wall_does_not_split_it() -> None:
+    # one beam 0.2 m long on a wall at 2.5 m (a breakpoint by Borges & Aldon's D_max, but the
+    # sides line up): the wall stays one run
+    a = np.radians(-30.0 + 0.5 * np.arange(121))
+    r = 2.5 / np.cos(a)
+    r[60] += 0.2
+    runs = segment_scan(Scan(r, float(a[0]), math.radians(0.5), 0.02, 10.0))
+    assert [(run.first_beam, run.last_beam) for run in runs] == [(0, 120)]

@@ -42,6 +42,12 @@ CONTINUATION_MIN_POINTS = 3  # fewer points a side cannot tell noise from a step
 CONTINUATION_SIGMAS = 3.0  # a centroid's offset from the other side's line, fitted on m points and
 # extrapolated ~one window, has std σ/√m·√(2 + 12) (two centroids, the line's direction): beyond 3
 # of those the sides are different surfaces
+CONTINUATION_MAX_GAP = 3.0  # × D_max: a gap this wide is a break even where the sides line up (a
+# surface seen along the beam lines up with anything farther along it: mit-csail has returns at
+# 4.2 then 12.6 m in the next 0.5° beam, 24 D_max); range noise and grazing walls stay under 2
+CONTINUATION_POINT_SIGMAS = 12.0  # a single point's offset from the other side's line: its own σ
+# and the line's extrapolation, ~√(1 + 14/m)·σ; range noise never reaches 12 σ, a second surface
+# seen through a gap (mit-csail: a 10 m return between two at 4 m) does
 CORNER_TURN_NOISE_RAD = 0.1  # target std of a measured turn: a 40° corner stands 7σ out
 CORNER_ARM_MIN_M = 0.12  # [m] shortest corner arm: resolves door jambs and pillars of ~0.25 m
 CORNER_ARC_RATIO = 1.35  # doubled arms: a corner's turn grows < 35 %, an arc's doubles
@@ -107,18 +113,19 @@ class Run(NamedTuple):
 
 
 @numba.njit(cache=True)
-def _apart(x, y, r, a, sig, i, k, lam):  # noqa: ANN001,ANN202
-    """Returns i and k farther apart than D_max(r_i, Δφ = |a_k - a_i|) (Borges & Aldon)."""
+def _apart(x, y, r, a, sig, i, k, lam, factor=1.0):  # noqa: ANN001,ANN202
+    """Returns i and k farther apart than `factor` × D_max(r_i, Δφ = |a_k - a_i|) (Borges &
+    Aldon)."""
     dphi = abs(a[k] - a[i])
     if dphi >= lam:
         return True
-    d_max = r[i] * math.sin(dphi) / math.sin(lam - dphi) + 3.0 * sig[i]
+    d_max = factor * (r[i] * math.sin(dphi) / math.sin(lam - dphi) + 3.0 * sig[i])
     return (x[k] - x[i]) ** 2 + (y[k] - y[i]) ** 2 > d_max * d_max
 
 
 @numba.njit(cache=True)
-def _offset(x, y, lo, hi, px, py):  # noqa: ANN001,ANN202
-    """Distance [m] of point (px, py) to the least-squares line of points lo..hi."""
+def _line(x, y, lo, hi):  # noqa: ANN001,ANN202
+    """Least-squares line of points lo..hi: its centroid and unit normal (mx, my, nx, ny)."""
     cnt = hi - lo + 1
     mx = x[lo : hi + 1].mean()
     my = y[lo : hi + 1].mean()
@@ -128,16 +135,33 @@ def _offset(x, y, lo, hi, px, py):  # noqa: ANN001,ANN202
         cyy += (y[i] - my) ** 2 / cnt
         cxy += (x[i] - mx) * (y[i] - my) / cnt
     ang = 0.5 * math.atan2(2.0 * cxy, cxx - cyy)
-    return abs(-math.sin(ang) * (px - mx) + math.cos(ang) * (py - my))
+    return mx, my, -math.sin(ang), math.cos(ang)
+
+
+@numba.njit(cache=True)
+def _offsets(x, y, lo, hi, p0, p1, q0, q1):  # noqa: ANN001,ANN202
+    """Distances [m] to the least-squares line of points lo..hi: of the centroid of points
+    p0..p1, and the largest of those of points q0..q1."""
+    mx, my, nx, ny = _line(x, y, lo, hi)
+    worst = 0.0
+    for i in range(q0, q1 + 1):
+        worst = max(worst, abs(nx * (x[i] - mx) + ny * (y[i] - my)))
+    cx = x[p0 : p1 + 1].mean()
+    cy = y[p0 : p1 + 1].mean()
+    return abs(nx * (cx - mx) + ny * (cy - my)), worst
 
 
 @numba.njit(cache=True)
 def _continues(x, y, r, valid, sig, start, j, m):  # noqa: ANN001,ANN202
     """True when the points after beam j continue the surface of those before it: each side's
     centroid is within the noise of the other side's line (up to m points a side, at least
-    `CONTINUATION_MIN_POINTS`). A breakpoint there is the range noise of a beam or two, or a
-    surface seen nearly along the beam. Beams j and j + 1 are left out: the noise that made the
-    breakpoint sits on them, at the windows' ends, where it would tilt the lines most."""
+    `CONTINUATION_MIN_POINTS`), and so is every point of each side and beams j and j + 1 within
+    `CONTINUATION_POINT_SIGMAS` of their own noise. A breakpoint there is the range noise of a
+    beam or two, or a surface seen nearly along the beam. Beams j and j + 1 are left out of the
+    lines: the noise that made the breakpoint sits on them, at the windows' ends, where it would
+    tilt the lines most. The per-point test keeps a spike (a far surface seen through a gap for a
+    beam or two) and a window that mixes two surfaces, whose centroid can fall on the other line
+    by chance, out of the run."""
     m = min(m, j - start)
     k = 0
     while k < m and j + 2 + k < len(r) and valid[j + 2 + k]:
@@ -146,13 +170,12 @@ def _continues(x, y, r, valid, sig, start, j, m):  # noqa: ANN001,ANN202
     if m < CONTINUATION_MIN_POINTS or not valid[j + 1]:
         return False
     tol = CONTINUATION_SIGMAS * math.sqrt(14.0) * sig[j] / math.sqrt(m)
+    tol_point = CONTINUATION_POINT_SIGMAS * max(sig[j], sig[j + 1])
     a0, a1 = j - m, j - 1  # before: j-m .. j-1; after: j+2 .. j+m+1
     b0, b1 = j + 2, j + m + 1
-    bx = x[b0 : b1 + 1].mean()
-    by = y[b0 : b1 + 1].mean()
-    ax = x[a0 : a1 + 1].mean()
-    ay = y[a0 : a1 + 1].mean()
-    return _offset(x, y, a0, a1, bx, by) < tol and _offset(x, y, b0, b1, ax, ay) < tol
+    after_c, after_worst = _offsets(x, y, a0, a1, b0, b1, j + 1, b1)  # after side and beam j + 1
+    before_c, before_worst = _offsets(x, y, b0, b1, a0, a1, a0, j)  # before side and beam j
+    return after_c < tol and before_c < tol and max(after_worst, before_worst) < tol_point
 
 
 @numba.njit(cache=True)
@@ -172,6 +195,8 @@ def _breakpoint_runs(x, y, r, a, valid, lam, sig, near, rel, near_limit):  # noq
         j = i
         while j + 1 < n and valid[j + 1]:
             if _apart(x, y, r, a, sig, j, j + 1, lam):
+                if _apart(x, y, r, a, sig, j, j + 1, lam, CONTINUATION_MAX_GAP):
+                    break
                 dphi = abs(a[j + 1] - a[j])
                 arm = corner_arm_points(r[j], dphi, near, rel, near_limit)
                 if not _continues(x, y, r, valid, sig, i, j, arm):
