@@ -286,3 +286,32 @@ def test_a_wall_meeting_the_corridor_from_behind_does_not_pin_the_pose_along_it(
     assert res.quality.corrected
     assert res.pose.x == pytest.approx(pred.x, abs=1e-6)
     assert res.quality.observable_dims == 2
+
+
+@pytest.mark.parametrize("true", STRUCTURED[:3])
+@pytest.mark.parametrize("heading_error", [0.45, -0.45])
+def test_search_on_mismatch_recovers_a_turn_the_odometry_misread(
+    lirmm_laser: Laser, true: Pose, heading_error: float
+) -> None:
+    # the prediction is 0.45 rad off, beyond the accepted jump (MAX_CORRECTION): the plain
+    # correction is refused, the retries from SEARCH_STARTS bring it back to the truth
+    curve_map = map_from_scan(lirmm_laser, true)
+    scan = lirmm_laser.scan(true)
+    observed = extract_curves(scan)
+    misread = Pose(0.0, 0.0, heading_error)
+    plain = Localizer(pose=true).update(misread, scan, curve_map, observed)
+    assert plain.quality.status is LocalizationStatus.MISMATCH
+    searching = Localizer(LocalizerParams(search_on_mismatch=True), pose=true)
+    res = searching.update(misread, scan, curve_map, observed)
+    assert res.quality.corrected and res.predicted == plain.predicted
+    dxy, dth = pose_error(res.pose, true)
+    assert dxy <= 0.01 and dth <= 0.005
+
+
+def test_search_on_mismatch_keeps_refusing_a_view_from_elsewhere(lirmm_laser: Laser) -> None:
+    believed = STRUCTURED[0]  # a kidnap-like view: no start around the prediction explains it
+    curve_map = map_from_scan(lirmm_laser, believed)
+    scan = lirmm_laser.scan(Pose(30.0, 14.0, -0.5))
+    loc = Localizer(LocalizerParams(search_on_mismatch=True), pose=believed)
+    res = loc.update(Pose(0.0, 0.0, 0.0), scan, curve_map, extract_curves(scan))
+    assert res.quality.status is LocalizationStatus.MISMATCH and res.pose == believed

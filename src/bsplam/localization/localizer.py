@@ -64,6 +64,12 @@ COARSE_ITERATIONS = 1  # re-pair and re-align while a round moves the pose by > 
 COARSE_CONVERGED = (0.03, 0.01)  # [m, rad] smaller moves barely change the nearest-point pairs
 # (0.01 rad moves a point at 3 m by 3 cm); the refinement takes it from there
 # a correction beyond this is a wrong basin, not tracking (one step's odometry errs by millimetres):
+SEARCH_STARTS = tuple(
+    [Pose(0.0, 0.0, th) for th in (-0.2, -0.1, -0.05, 0.05, 0.1, 0.2)]
+    + [Pose(dx, dy, 0.0) for dx, dy in ((0.25, 0.0), (-0.25, 0.0), (0.0, 0.25), (0.0, -0.25))]
+)  # robot-frame offsets [m, m, rad] of the prediction a refused correction is retried from (Intel:
+# a turn's odometry can be 0.1 rad off, past the refinement's basin); a start's result is taken only
+# with TRUSTED_INLIERS of its points on the map, the best share of them among the starts
 MAX_CORRECTION = (0.6, 0.35)  # [m, rad] about twice the 0.3 m / 0.2 rad it must absorb ...
 DRIFT_PER_METRE = (0.1, 0.05)  # [m/m, rad/m] ... plus what dead reckoning may drift over the
 # distance travelled since the last accepted correction (real wheel odometry: a few % of the distance
@@ -164,6 +170,10 @@ class LocalizerParams:
     )
     coarse_iterations: int = COARSE_ITERATIONS
     min_agreement: float = MIN_AGREEMENT
+    search_on_mismatch: bool = False  # when the correction is refused with the map in view,
+    # retry it from the starts of SEARCH_STARTS around the prediction (`bsplam replay`: real wheel
+    # odometry can read a turn several degrees off; off in `bsplam run`, where a refusal is kidnap
+    # evidence that a search would explain away)
     calibrate_odometry: bool = False  # rescale the odometry by its online-estimated distance
     # scale (`OdometryScale`); off by default: on, full `bsplam run`s took other paths, better in 6
     # of 9 runs but office seed 0 lost (ATE 0.016 -> 0.140 m, 3 collisions); see the drive test
@@ -438,6 +448,8 @@ class Localizer:
         result = correct(
             predicted, scan, observed, curve_map, self.params, self._view, self.travelled
         )
+        if self.params.search_on_mismatch and result.quality.status is LocalizationStatus.MISMATCH:
+            result = self._search(result, scan, observed, curve_map)
         if result.quality.corrected:
             self.travelled = 0.0
         if (
@@ -448,3 +460,32 @@ class Localizer:
             self.odometry_scale.observe(odom_delta, before, result.pose, predicted)
         self.pose = self._tracked = result.pose
         return result
+
+    def _search(
+        self,
+        refused: LocalizationResult,
+        scan: Scan,
+        observed: Sequence[Curve],
+        curve_map: CurveMap,
+    ) -> LocalizationResult:
+        """The refused correction retried from each of SEARCH_STARTS around the prediction: the
+        accepted one with the largest inlier share (at least TRUSTED_INLIERS), else `refused`."""
+        predicted = refused.predicted
+        best = None
+        for offset in SEARCH_STARTS:
+            r = correct(
+                predicted.compose(offset),
+                scan,
+                observed,
+                curve_map,
+                self.params,
+                self._view,
+                self.travelled,
+            )
+            q = r.quality
+            trusted = q.corrected and q.inlier_share >= TRUSTED_INLIERS
+            if trusted and (best is None or q.inlier_share > best.quality.inlier_share):
+                best = r
+        if best is None:
+            return refused
+        return LocalizationResult(best.pose, predicted, best.quality)

@@ -36,7 +36,12 @@ from bsplam.io.outputs import (
     write_table,
     write_tum,
 )
-from bsplam.localization.localizer import FitQuality, LocalizationStatus, Localizer
+from bsplam.localization.localizer import (
+    FitQuality,
+    LocalizationStatus,
+    Localizer,
+    LocalizerParams,
+)
 from bsplam.mapping.curvemap import CurveMap
 from bsplam.mapping.fitting import extract_curves
 from bsplam.mapping.occupancy import RESOLUTION, OccupancyGrid, OccupancyGridBuilder
@@ -99,7 +104,7 @@ class Replayer:
 
     def __init__(self, options: ReplayOptions) -> None:
         self.options = options
-        self.localizer = Localizer()
+        self.localizer = Localizer(LocalizerParams(search_on_mismatch=True))
         self.curve_map = CurveMap()
         self.grid = OccupancyGridBuilder(options.map_resolution)
         self.origin: Pose | None = None  # first odometry pose: the start frame's origin
