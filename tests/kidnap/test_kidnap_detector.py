@@ -259,3 +259,11 @@ def test_a_jump_of_the_position_onto_a_poor_fit_begins_a_kidnap() -> None:
 
     assert feed(JUMP_M + 0.19) == [5 + CONFIRM_SCANS - 1]
     assert feed(0.02) == []  # without the jump the run of refusals began after no tracking scan
+
+
+def test_a_contact_the_map_does_not_explain_is_a_kidnap_whatever_the_scans_say() -> None:
+    det = KidnapDetector()
+    for _ in range(20):  # a look-alike place: every scan fits the map
+        assert not det.update(GOOD)
+    assert det.update(GOOD, unexplained_contact=True)
+    assert not det.update(GOOD)  # declared once, then afresh

@@ -20,6 +20,11 @@ Beyond the paper, so that full runs without a kidnap never trip it:
   off by default: in full runs the explorer raised it 3 times within a minute while the scans fit
   the map at 92-96 % (false alarms after correct merges), and the heading-jump sign caught every
   look-alike kidnap logged;
+- beyond the paper too, a bumper contact where the map shows free space around the estimate
+  (`unexplained_contact`) is a kidnap at once, whatever the scans say (a look-alike place fits
+  them): the SRT moves within Local Safe Regions, so a localized robot touches nothing the map does
+  not hold (0 contacts in the full runs of every built-in world; twin-wings seed 0 kidnapped at
+  step 3972 into the look-alike wing fitted every scan, and bumped 25 steps later);
 - no curve paired is no kidnap while the beams confirm most of the map in view;
 - a few curves paired by chance (a fresh place has look-alike wall pieces) still do not associate
   when most points lie off the map and the beams contradict much of the map in view;
@@ -152,11 +157,15 @@ class KidnapDetector:
         quality: QualityLike | None,
         parent_unreachable: bool = False,
         correction: Pose | None = None,
+        unexplained_contact: bool = False,
     ) -> bool:
         """One step: `quality` of this step's localization (None when it did not run, which
-        neither counts nor breaks a run of bad scans), the explorer's event, and the correction
-        the localization applied to the odometric prediction (`predicted.between(pose)`)."""
+        neither counts nor breaks a run of bad scans), the explorer's event, the correction
+        the localization applied to the odometric prediction (`predicted.between(pose)`), and
+        whether the bumpers touched something where the map shows free space."""
         self._step += 1
+        if unexplained_contact:
+            return self._declare()
         if (
             parent_unreachable
             and self.unreachable_events is not None

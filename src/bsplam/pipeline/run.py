@@ -33,6 +33,8 @@ KIDNAP_CLEARANCE_M = 0.45  # random kidnap poses keep the disc this far from wal
 KEYFRAME_DISTANCE_M = 0.5  # map update after this much travel since the last one...
 KEYFRAME_ANGLE_RAD = 0.35  # ...or this much turning (20°: the laser's view changes markedly)
 KEYFRAME_MIN_INLIERS = 0.5  # ...when at least half the scan's points lie on the map (trusted pose)
+CONTACT_CLEARANCE_M = 0.1  # [m] a bumper contact with no map curve within the robot's radius plus
+# this of the estimate is unexplained by the map (a kidnap sign, `KidnapDetector`)
 COVERAGE_CURVE_EVERY = 10  # steps between samples of coverage over time (steps to 90 %, 95 %)
 DEFAULT_MAX_STEPS = 30_000  # 50 simulated minutes: far beyond any built-in world's exploration
 
@@ -235,11 +237,22 @@ class SplamRun:
         self._correction = result.predicted.between(result.pose)
         return result.pose, result.quality, observed
 
+    def _contact_unexplained(self) -> bool:
+        """The last move bumped into something while the map has no curve within the robot's
+        radius + CONTACT_CLEARANCE_M of the estimated position."""
+        if not self._bumped:
+            return False
+        pose = self.localizer.pose
+        near = self.curve_map.nearest(np.array([[pose.x, pose.y]]))
+        return bool(near.distance[0] > self.world.robot.radius + CONTACT_CLEARANCE_M)
+
     def _watch_kidnap(self, step: int, quality, parent_unreachable: bool) -> None:  # noqa: ANN001
         """Kidnap detection (the paper's two signs) and, on detection, the switch to a new map."""
         if self.options.odometry_only:
             return
-        if not self.detector.update(quality, parent_unreachable, self._correction):
+        if not self.detector.update(
+            quality, parent_unreachable, self._correction, self._contact_unexplained()
+        ):
             return
         pending = [k for k in self.kidnaps if k.detected_step is None and k.step <= step]
         if pending:
@@ -302,14 +315,15 @@ class SplamRun:
             return True
         return quality.corrected and quality.inlier_share >= KEYFRAME_MIN_INLIERS
 
-    def _relocalize(self, step: int, decision) -> None:  # noqa: ANN001
+    def _relocalize(self, step: int, decision) -> bool:  # noqa: ANN001
         """While kidnapped, at each new SRT node: search the old map; merge on a unique,
-        confirmed match (the paper's signature matching, eq. 3-5, final fit and merge)."""
+        confirmed match (the paper's signature matching, eq. 3-5, final fit and merge). True when
+        the maps were merged (the explorer then continues on the merged tree)."""
         from bsplam.kidnap.merge import merge_maps
         from bsplam.kidnap.recovery import RecoveryStatus
 
         if self.old is None or decision.new_node is None:
-            return
+            return False
         old, old_map, old_frame = self.old
         tree = self.explorer.tree
         centers = tree.positions[::-1]
@@ -319,7 +333,7 @@ class SplamRun:
             if k.detected_step is not None and k.recovered_step is None:
                 k.searches[reloc.status.value] = k.searches.get(reloc.status.value, 0) + 1
         if reloc.status is not RecoveryStatus.RECOVERED:
-            return
+            return False
         T = reloc.transform
         merged = merge_maps(old_map, old.tree, before, tree, T)
         self.kidnap_figures.append(
@@ -359,6 +373,7 @@ class SplamRun:
                     )
                     k.pose_error_m = math.hypot(e.x, e.y)
                     k.heading_error_rad = abs(e.theta)
+        return True
 
     def _move(self, v: float, w: float) -> None:
         before = self.robot.true_pose
@@ -394,12 +409,14 @@ class SplamRun:
                     pose = self.localizer.pose  # a detected kidnap restarts it at (0, 0, 0)
                     decision = self._explore(pose, scan, observed, quality)
                     parent_unreachable = decision.parent_unreachable
-                    self._relocalize(step, decision)
+                    merged = self._relocalize(step, decision)
                     gt.append(start.between(self.robot.true_pose).as_array())
                     est.append(self.localizer.pose.as_array())  # after a merge: the merged frame
                     self.est_frames.append(self.frame)
                     odom.append(self.robot.odom_pose.as_array())
-                    if decision.done or decision.stuck:
+                    # the decision was the kidnap-time tree's: after a merge the explorer goes
+                    # on with the merged tree's open nodes, however that tree had ended
+                    if (decision.done or decision.stuck) and not merged:
                         self._done = decision.done
                         step_ms.append(1e3 * (time.perf_counter() - t0))
                         break
