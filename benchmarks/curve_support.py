@@ -13,26 +13,16 @@ the curves that leave their data by more than 1 m, the worst first.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
-import yaml
-from PIL import Image
-from scipy.interpolate import BSpline
 from scipy.ndimage import distance_transform_edt
+
+from bsplam.io.outputs import read_curves, read_occupancy_map
+from bsplam.mapping.occupancy import OCCUPIED
 
 SPACING_M = 0.05  # [m] curve samples
 WILD_M = 1.0  # [m] a curve with a sample this far from every return is listed
-
-
-def samples(c: dict) -> np.ndarray:
-    """(n, 2) points every ~SPACING_M along one curves.json entry."""
-    b = BSpline(np.array(c["knots"]), np.array(c["control_points"]), c["degree"])
-    u = np.linspace(b.t[b.k], b.t[-b.k - 1], 2000)
-    p = b(u)
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
-    return b(np.interp(np.arange(0.0, s[-1] + SPACING_M, SPACING_M), s, u))
 
 
 def main() -> None:
@@ -40,15 +30,14 @@ def main() -> None:
     ap.add_argument("out_dir", type=Path)
     ap.add_argument("--far", type=float, default=0.2, help="[m] unsupported beyond this")
     a = ap.parse_args()
-    meta = yaml.safe_load((a.out_dir / "map.yaml").read_text())
-    img = np.asarray(Image.open(a.out_dir / meta["image"]))[::-1]  # row 0 = lowest y
-    res, (ox, oy) = meta["resolution"], meta["origin"][:2]
-    dist = distance_transform_edt(img != 0) * res  # [m] to the nearest occupied cell
-    curves = json.loads((a.out_dir / "curves.json").read_text())["curves"]
+    grid = read_occupancy_map(a.out_dir / "map.yaml")
+    res, (ox, oy) = grid.resolution, grid.origin
+    dist = distance_transform_edt(grid.classes() != OCCUPIED) * res  # [m] to an occupied cell
+    curves = read_curves(a.out_dir / "curves.json")
     total = unsupported = 0
     wild = []
     for k, c in enumerate(curves):
-        p = samples(c)
+        p = c.sample(SPACING_M)
         i = np.clip(((p[:, 1] - oy) / res).astype(int), 0, dist.shape[0] - 1)
         j = np.clip(((p[:, 0] - ox) / res).astype(int), 0, dist.shape[1] - 1)
         d = dist[i, j]

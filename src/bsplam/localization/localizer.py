@@ -63,13 +63,13 @@ MIN_GRAPH_EXTENT = 0.2  # [m] corresponding points spread less than this leave e
 COARSE_ITERATIONS = 1  # re-pair and re-align while a round moves the pose by > COARSE_CONVERGED
 COARSE_CONVERGED = (0.03, 0.01)  # [m, rad] smaller moves barely change the nearest-point pairs
 # (0.01 rad moves a point at 3 m by 3 cm); the refinement takes it from there
-# a correction beyond this is a wrong basin, not tracking (one step's odometry errs by millimetres):
 SEARCH_STARTS = tuple(
     [Pose(0.0, 0.0, th) for th in (-0.2, -0.1, -0.05, 0.05, 0.1, 0.2)]
     + [Pose(dx, dy, 0.0) for dx, dy in ((0.25, 0.0), (-0.25, 0.0), (0.0, 0.25), (0.0, -0.25))]
 )  # robot-frame offsets [m, m, rad] of the prediction a refused correction is retried from (Intel:
 # a turn's odometry can be 0.1 rad off, past the refinement's basin); a start's result is taken only
 # with TRUSTED_INLIERS of its points on the map, the best share of them among the starts
+# a correction beyond this is a wrong basin, not tracking (one step's odometry errs by millimetres):
 MAX_CORRECTION = (0.6, 0.35)  # [m, rad] about twice the 0.3 m / 0.2 rad it must absorb ...
 DRIFT_PER_METRE = (0.1, 0.05)  # [m/m, rad/m] ... plus what dead reckoning may drift over the
 # distance travelled since the last accepted correction (real wheel odometry: a few % of the distance
