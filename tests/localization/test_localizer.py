@@ -315,3 +315,45 @@ def test_search_on_mismatch_keeps_refusing_a_view_from_elsewhere(lirmm_laser: La
     loc = Localizer(LocalizerParams(search_on_mismatch=True), pose=believed)
     res = loc.update(Pose(0.0, 0.0, 0.0), scan, curve_map, extract_curves(scan))
     assert res.quality.status is LocalizationStatus.MISMATCH and res.pose == believed
+
+
+def test_a_weakly_observed_direction_does_not_jump_onto_no_better_fit() -> None:
+    """Office seed 0 after a kidnap and merge, step 4266, in a doorway (recorded state: the map,
+    the scan, the prediction, the simulator's true pose). The points observe the direction along
+    the door's wall weakly; the wide first gates paired some with the wrong walls and the pose slid
+    0.39 m along it onto a fit as good as the truth's (295 against 296 inliers), then tracked
+    there 0.4 m off. A far move is kept only with clearly more points on the map (FAR_MIN_GAIN)."""
+    import json
+    from pathlib import Path
+
+    from bsplam.geometry.curve import Curve
+    from bsplam.io.worldfile import load_world
+    from bsplam.mapping.segmentation import SegmentationParams
+
+    scene = json.loads(
+        (Path(__file__).parents[1] / "data/scenes/office_doorway_4266.json").read_text()
+    )
+    curves = [
+        Curve(
+            c["degree"],
+            np.asarray(c["knots"], float),
+            np.asarray(c["control_points"], float),
+            *c["real_ends"],
+        )
+        for c in scene["curves"]["curves"]
+    ]
+    s = scene["scan"]
+    scan = Scan(
+        np.asarray(s["ranges"], float),
+        s["angle_min"],
+        s["angle_increment"],
+        s["range_min"],
+        s["range_max"],
+    )
+    segmentation = SegmentationParams.from_laser(load_world("office").laser)
+    observed = extract_curves(scan, segmentation=segmentation)
+    predicted, true = Pose(*scene["predicted"]), Pose(*scene["true"])
+    r = correct(predicted, scan, observed, CurveMap.of(curves), LocalizerParams())
+    assert r.quality.corrected
+    assert r.pose.distance_to(true) < 0.03
+    assert abs(wrap_angle(r.pose.theta - true.theta)) < 0.01

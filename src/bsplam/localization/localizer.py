@@ -74,6 +74,12 @@ MAX_CORRECTION = (0.6, 0.35)  # [m, rad] about twice the 0.3 m / 0.2 rad it must
 DRIFT_PER_METRE = (0.1, 0.05)  # [m/m, rad/m] ... plus what dead reckoning may drift over the
 # distance travelled since the last accepted correction (real wheel odometry: a few % of the distance
 # and a few degrees per metre), so that a pose left on odometry for a while can still be taken back
+FAR_MOVE = (0.1, 0.05)  # [m, rad] a refinement that ends farther than this from the prediction ...
+FAR_MIN_GAIN = 0.03  # ... is kept only if it puts this share of the laser points more on the map
+# than a refinement at the tightest gate from the prediction itself: where the points observe a
+# direction weakly (office's doorways: one jamb), the wide first gates pair points with the wrong
+# walls and drag the pose along it (0.39 m in one step, onto 295 inliers where the true pose had
+# 296), and a step of odometry errs by millimetres
 TRUSTED_INLIERS = 0.5  # a correction with this share of its laser points on the map whose view
 # agrees with the map at least as well as the prediction's is not refused for low agreement: the
 # map disagrees there (a door open now, a wall mapped twice), not the pose; a kidnapped scan keeps
@@ -259,6 +265,12 @@ class GraphPairs(NamedTuple):
         return J.T @ J + END_WEIGHT * (Je.T @ Je)
 
 
+def _far(predicted: Pose, pose: Pose) -> bool:
+    """True when `pose` lies beyond FAR_MOVE of `predicted`."""
+    d = predicted.between(pose)
+    return math.hypot(d.x, d.y) > FAR_MOVE[0] or abs(d.theta) > FAR_MOVE[1]
+
+
 def _extent(pts: np.ndarray) -> float:
     """The larger side [m] of the bounding box of (N, 2) points: np.ptp's arithmetic."""
     return float((pts.max(axis=0) - pts.min(axis=0)).max())
@@ -383,6 +395,11 @@ def correct(
     ref = refine(points, start, predicted, view.dense, p.refine, anchors, normals)
     if ref is None and start != predicted:
         ref = refine(points, predicted, predicted, view.dense, p.refine, anchors, normals)
+    if ref is not None and _far(predicted, ref.pose):
+        tight = replace(p.refine, gates=p.refine.gates[-1:])
+        near = refine(points, predicted, predicted, view.dense, tight, anchors, normals)
+        if near is not None and near.inliers >= ref.inliers - FAR_MIN_GAIN * n_valid:
+            ref = near
     attempt = None
     if ref is not None:
         counts = (len(observed), matched)

@@ -144,6 +144,15 @@ class CurveMap:
         self._index: _Index | None = None
         self._curves: tuple[Curve, ...] | None = None
 
+    @classmethod
+    def of(cls, curves: Sequence[Curve], params: MapParams | None = None) -> CurveMap:
+        """A map holding exactly `curves`, as they are (no association, no merging): a map read
+        back from a `curves.json`, or a saved state to localize against."""
+        m = cls(params)
+        for c in curves:
+            m._add(c, 1.0)
+        return m
+
     # -- reading ----------------------------------------------------------------------------
     def __len__(self) -> int:
         return len(self._entries)
