@@ -317,12 +317,18 @@ def test_search_on_mismatch_keeps_refusing_a_view_from_elsewhere(lirmm_laser: La
     assert res.quality.status is LocalizationStatus.MISMATCH and res.pose == believed
 
 
-def test_a_weakly_observed_direction_does_not_jump_onto_no_better_fit() -> None:
-    """Office seed 0 after a kidnap and merge, step 4266, in a doorway (recorded state: the map,
-    the scan, the prediction, the simulator's true pose). The points observe the direction along
-    the door's wall weakly; the wide first gates paired some with the wrong walls and the pose slid
-    0.39 m along it onto a fit as good as the truth's (295 against 296 inliers), then tracked
-    there 0.4 m off. A far move is kept only with clearly more points on the map (FAR_MIN_GAIN)."""
+@pytest.mark.parametrize("scene", ["office_doorway_4266", "office_cabinet_4427"])
+def test_a_weakly_observed_direction_does_not_jump_onto_no_better_fit(scene: str) -> None:
+    """Recorded states (the map, the scan, the prediction, the simulator's true pose) of office
+    seed 0 after a kidnap at step 2172 and its merge; in both the points observe one direction
+    weakly, and the wide first gates paired some with the wrong walls:
+    - step 4266, a doorway: the pose slid 0.39 m along the door's wall onto a fit as good as the
+      truth's (295 against 296 inliers), then tracked there 0.4 m off;
+    - step 4427 (with the inlier rule alone): 0.40 m onto the far face of a cabinet whose near
+      face was not mapped yet, 418 against 401 inliers, but with 27 map samples in view
+      contradicted by the beams against 4.
+    A far move is kept only with clearly more points on the map (FAR_MIN_GAIN) and no less of
+    the map in view confirmed."""
     import json
     from pathlib import Path
 
@@ -330,9 +336,7 @@ def test_a_weakly_observed_direction_does_not_jump_onto_no_better_fit() -> None:
     from bsplam.io.worldfile import load_world
     from bsplam.mapping.segmentation import SegmentationParams
 
-    scene = json.loads(
-        (Path(__file__).parents[1] / "data/scenes/office_doorway_4266.json").read_text()
-    )
+    data = json.loads((Path(__file__).parents[1] / f"data/scenes/{scene}.json").read_text())
     curves = [
         Curve(
             c["degree"],
@@ -340,9 +344,9 @@ def test_a_weakly_observed_direction_does_not_jump_onto_no_better_fit() -> None:
             np.asarray(c["control_points"], float),
             *c["real_ends"],
         )
-        for c in scene["curves"]["curves"]
+        for c in data["curves"]["curves"]
     ]
-    s = scene["scan"]
+    s = data["scan"]
     scan = Scan(
         np.asarray(s["ranges"], float),
         s["angle_min"],
@@ -350,9 +354,9 @@ def test_a_weakly_observed_direction_does_not_jump_onto_no_better_fit() -> None:
         s["range_min"],
         s["range_max"],
     )
-    segmentation = SegmentationParams.from_laser(load_world("office").laser)
+    segmentation = SegmentationParams.from_laser(load_world(data["world"]).laser)
     observed = extract_curves(scan, segmentation=segmentation)
-    predicted, true = Pose(*scene["predicted"]), Pose(*scene["true"])
+    predicted, true = Pose(*data["predicted"]), Pose(*data["true"])
     r = correct(predicted, scan, observed, CurveMap.of(curves), LocalizerParams())
     assert r.quality.corrected
     assert r.pose.distance_to(true) < 0.03

@@ -76,10 +76,12 @@ DRIFT_PER_METRE = (0.1, 0.05)  # [m/m, rad/m] ... plus what dead reckoning may d
 # and a few degrees per metre), so that a pose left on odometry for a while can still be taken back
 FAR_MOVE = (0.1, 0.05)  # [m, rad] a refinement that ends farther than this from the prediction ...
 FAR_MIN_GAIN = 0.03  # ... is kept only if it puts this share of the laser points more on the map
-# than a refinement at the tightest gate from the prediction itself: where the points observe a
-# direction weakly (office's doorways: one jamb), the wide first gates pair points with the wrong
-# walls and drag the pose along it (0.39 m in one step, onto 295 inliers where the true pose had
-# 296), and a step of odometry errs by millimetres
+# than a refinement at the tightest gate from the prediction itself, and its beams confirm at
+# least as much of the map in view: where the points observe a direction weakly (office's
+# doorways: one jamb), the wide first gates pair points with the wrong walls and drag the pose
+# along it (0.39 m in one step, onto 295 inliers where the true pose had 296; 0.40 m onto the far
+# face of a cabinet whose near face was not mapped yet, 418 against 401 inliers, but 0.70 of the
+# map in view confirmed against 0.93), and a step of odometry errs by millimetres
 TRUSTED_INLIERS = 0.5  # a correction with this share of its laser points on the map whose view
 # agrees with the map at least as well as the prediction's is not refused for low agreement: the
 # map disagrees there (a door open now, a wall mapped twice), not the pose; a kidnapped scan keeps
@@ -271,6 +273,21 @@ def _far(predicted: Pose, pose: Pose) -> bool:
     return math.hypot(d.x, d.y) > FAR_MOVE[0] or abs(d.theta) > FAR_MOVE[1]
 
 
+def _clearly_better(
+    far: Refinement, near: Refinement, n_valid: int, scan: Scan, view: MapView
+) -> bool:
+    """True when the far refinement puts FAR_MIN_GAIN of the `n_valid` points more on the map
+    than the near one and its beams confirm at least as much of the map in view (untested: no
+    say)."""
+    if far.inliers < near.inliers + FAR_MIN_GAIN * n_valid:
+        return False
+    a_far = map_agreement(scan, far.pose, view.coarse)
+    a_near = map_agreement(scan, near.pose, view.coarse)
+    if min(a_far.tested, a_near.tested) < MIN_TESTED:
+        return True
+    return a_far.share >= a_near.share
+
+
 def _extent(pts: np.ndarray) -> float:
     """The larger side [m] of the bounding box of (N, 2) points: np.ptp's arithmetic."""
     return float((pts.max(axis=0) - pts.min(axis=0)).max())
@@ -398,7 +415,7 @@ def correct(
     if ref is not None and _far(predicted, ref.pose):
         tight = replace(p.refine, gates=p.refine.gates[-1:])
         near = refine(points, predicted, predicted, view.dense, tight, anchors, normals)
-        if near is not None and near.inliers >= ref.inliers - FAR_MIN_GAIN * n_valid:
+        if near is not None and not _clearly_better(ref, near, n_valid, scan, view):
             ref = near
     attempt = None
     if ref is not None:
