@@ -267,3 +267,18 @@ def test_a_contact_the_map_does_not_explain_is_a_kidnap_whatever_the_scans_say()
         assert not det.update(GOOD)
     assert det.update(GOOD, unexplained_contact=True)
     assert not det.update(GOOD)  # declared once, then afresh
+
+
+def test_a_refused_fit_in_a_refuted_view_does_not_associate_even_if_its_points_fit() -> None:
+    """twin-wings, kidnapped into the other wing at step 3972: every correction refused, the beams
+    at the prediction confirming 0.12-0.19 of only 25-35 tested map samples (too few to call the
+    view contradicted), while some wrong fit kept 0.64-0.71 of the points on the map. Detected two
+    steps after the kidnap; a view merely disagreeing, or tested too little, has no say."""
+    refuted = Q(
+        corrected=False, n_matched_curves=0, inlier_share=0.7, map_agreement=0.14, map_tested=35
+    )
+    assert does_not_associate(refuted) and not view_contradicted(refuted)
+    assert run([GOOD] * 5 + [refuted] * 10) == [5 + CONFIRM_SCANS - 1]
+    assert not does_not_associate(replace(refuted, map_agreement=0.45))
+    assert not does_not_associate(replace(refuted, map_tested=15))
+    assert not does_not_associate(replace(refuted, corrected=True))

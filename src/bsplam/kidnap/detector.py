@@ -3,7 +3,8 @@
 1. "If ... the robot is unable to associate any of the curves in its current LSR with those
    obtained in the q_curr position, it means that the robot has been kidnapped": a scan with curves
    and a map in view, and nothing associates — no curve paired and most laser points off the map,
-   or the correction rejected (the view contradicts the map) with most points off it.
+   or the correction rejected (the view contradicts the map) with most points off it or with the
+   beams at the prediction going through most of the map in view.
 2. The SRT's backtracking: the robot returns to a parent node and cannot reach it, or does not
    recognise it on arrival (the explorer's `parent_unreachable`: the paper's second solution, for
    look-alike corridors, where the scan fits the map at a wrong place).
@@ -63,6 +64,13 @@ LOST_MAX_INLIERS = 0.4  # a corrected scan whose curves paired, but only by chan
 # points on the map and the map in view not confirmed (< AGREEING_VIEW) (office after a kidnap: 1-3
 # chance pairs, 0.23-0.34 of the points, 0.55-0.78 agreement; no run of 3 such scans right after
 # tracking in 21 000 logged steps of office, curves, twin-wings and lirmm without a kidnap)
+REFUTED_VIEW = 0.3  # a rejected correction whose prediction's beams confirm < 30 % of the map in
+# view (the rest goes through mapped walls) does not associate, whatever share of the points some
+# wrong fit found: twin-wings, kidnapped at step 3972 into the other wing, refused every scan with
+# 0.12-0.19 of 25-35 tested samples confirmed, while the refused fits kept 0.64-0.71 of the points
+# on the map (too few samples for CONTRADICTED_MIN_TESTED); it was detected 25 steps later, by a
+# bump ...
+REFUTED_MIN_TESTED = 20  # ... judged on ≥ 20 tested map samples (2 m of wall)
 REJECTED_MAX_INLIERS = 0.5  # a rejected correction with < 50 % of the points on the map: a kidnap
 # (a rejection with most points on the map is the map disagreeing in part: 0.72-0.99 measured)
 JUMP_RAD = 0.25  # [rad] one-step heading correction that is a kidnap: 0.31-0.83 measured when the
@@ -105,6 +113,8 @@ def does_not_associate(q: QualityLike) -> bool:
         return not q.map_agreement >= AGREEING_VIEW  # NaN (nothing tested): no say
     if q.inlier_share < LOST_MAX_INLIERS and q.map_agreement < AGREEING_VIEW:
         return True  # the few pairs are chance ones: the beams go through the map (NaN: no say)
+    if not q.corrected and q.map_tested >= REFUTED_MIN_TESTED and q.map_agreement < REFUTED_VIEW:
+        return True  # the beams refute the map in view at the prediction
     rejected = not q.corrected and q.inlier_share < REJECTED_MAX_INLIERS
     return rejected and not q.map_agreement >= AGREEING_VIEW  # a rejection in an agreeing view:
     # the fit failed, not the place (twin-wings seed 2: 0.49 of the points, 0.96-0.98 agreement)
