@@ -109,10 +109,10 @@ def rmse(e: np.ndarray) -> float:
 # along the featureless stretches the pose follows them) and the curve map's cut-end redraw, the
 # RMSE over two true laps is 0.029 / 0.037 / 0.082 / 0.032 m for seeds 0-3 (0.057 / 0.036 /
 # 0.068 / 0.133 for seeds 4-7, seed 7 0.088 before the far-correction rule, see README; dead
-# reckoning 1.38 / 0.86 / 0.42 / 1.61, 0.78 / 0.61 / 0.97 / 0.67 m). What is left: the first lap maps C1 and the north corridor while the pose drifts (the
-# odometry's random error where nothing observes the along-corridor direction, a slow heading walk
-# that noisy maps carry), there is no loop closure, and the second lap localizes against that bent
-# map. Strict: a seed that reaches the target fails its xfail.
+# reckoning 1.38 / 0.86 / 0.42 / 1.61, 0.78 / 0.61 / 0.97 / 0.67 m). What is left: the first lap
+# maps C1 and the north corridor while the pose drifts (the odometry's random error where nothing
+# observes the along-corridor direction, a slow heading walk that noisy maps carry), there is no
+# loop closure, and the second lap localizes against that bent map. Strict: a seed that reaches the target fails its xfail.
 NOT_MET = "issue 3 target not met for this seed: 0.082 m RMSE (seed 2, see above)"
 
 

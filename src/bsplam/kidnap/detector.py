@@ -24,8 +24,8 @@ Beyond the paper, so that full runs without a kidnap never trip it:
 - beyond the paper too, a bumper contact where the map shows free space around the estimate
   (`unexplained_contact`) is a kidnap at once, whatever the scans say (a look-alike place fits
   them): the SRT moves within Local Safe Regions, so a localized robot touches nothing the map does
-  not hold (0 contacts in the full runs of every built-in world; twin-wings seed 0 kidnapped at
-  step 3972 into the look-alike wing fitted every scan, and bumped 25 steps later);
+  not hold (0 contacts in the full runs of every built-in world); it is the last resort for a
+  look-alike place that fits every scan;
 - no curve paired is no kidnap while the beams confirm most of the map in view;
 - a few curves paired by chance (a fresh place has look-alike wall pieces) still do not associate
   when most points lie off the map and the beams contradict much of the map in view;
