@@ -162,3 +162,16 @@ def test_a_short_noisy_run_is_a_straight_line_not_a_hooked_cubic() -> None:
     a = np.linspace(0.0, 1.0, 60)
     arc = fit_points(np.column_stack([0.3 * np.sin(a), 0.3 - 0.3 * np.cos(a)]), 0.005)
     assert np.abs(np.hypot(*(arc.sample(0.01) - [0.0, 0.3]).T) - 0.3).max() < 0.003
+
+
+@settings(max_examples=25, deadline=None)
+@given(poses, st.integers(0, 2**32 - 1))
+def test_control_polygon_bounds_the_arc_length_and_moves_rigidly(pose: Pose, seed: int) -> None:
+    """A clamped B-spline lies in its control polygon's convex hull piece by piece, so the
+    polygon is never shorter than the curve; both lengths are invariant under a rigid motion."""
+    curve = fit_points(_noisy_arc(np.random.default_rng(seed)), 0.01)
+    moved = curve.transformed(pose)
+    assert curve.polygon_length >= curve.length - 1e-9
+    assert curve.polygon_length <= 1.05 * curve.length  # a fitted run: within a few %
+    assert math.isclose(moved.polygon_length, curve.polygon_length, rel_tol=1e-9)
+    assert math.isclose(moved.length, curve.length, rel_tol=1e-6)

@@ -104,6 +104,13 @@ class Curve:
         """Arc length [m]."""
         return float(self._arc_table[2][-1])
 
+    @cached_property
+    def polygon_length(self) -> float:
+        """Length [m] of the control polygon: an upper bound of the arc length (within ~1 % for
+        a fitted run), without the arc-length table."""
+        d = np.diff(self.control_points, axis=0)
+        return float(np.hypot(d[:, 0], d[:, 1]).sum())
+
     def u_at_length(self, s: np.ndarray | float) -> np.ndarray:
         """Parameter(s) at arc length s [m] from the start (clipped to the curve)."""
         u, _, cum = self._arc_table

@@ -207,14 +207,6 @@ class MapView:
         return len(curves) == len(self.curves) and all(a is b for a, b in zip(curves, self.curves))
 
 
-def _polygon_length(c: Curve) -> float:
-    """Length [m] of the control polygon: an upper bound of the curve's length, without its
-    arc-length table."""
-    P = c.control_points
-    d = P[1:] - P[:-1]
-    return float(np.hypot(d[:, 0], d[:, 1]).sum())
-
-
 @lru_cache(maxsize=256)
 def _spread(n: int) -> np.ndarray:
     """MAX_GRAPH_POINTS indices evenly spread over range(n), read-only (np.linspace costs ~10 µs)."""
@@ -317,7 +309,7 @@ def graph_correction(
     # a curve shorter than the association's minimum overlap can never match (its control polygon
     # is never shorter than the curve); of the others the longest MAX_ASSOCIATED carry the pose
     min_overlap = _ASSOCIATION.min_overlap_m
-    lengths = [_polygon_length(c) for c in observed]
+    lengths = [c.polygon_length for c in observed]
     ranked = sorted(range(len(observed)), key=lambda k: -lengths[k])[:MAX_ASSOCIATED]
     candidates = [observed[k] for k in ranked if lengths[k] >= min_overlap]
     for _ in range(iterations):

@@ -370,11 +370,6 @@ def _end_tangents(curve: Curve) -> tuple[np.ndarray, np.ndarray]:
     return t0 / max(math.hypot(*t0), 1e-12), t1 / max(math.hypot(*t1), 1e-12)
 
 
-def _polygon_length(curve: Curve) -> float:
-    """Length [m] of the control polygon: the curve's length within ~1 % for a fitted run."""
-    return float(np.sum(np.hypot(*np.diff(curve.control_points, axis=0).T)))
-
-
 def _turn(a: np.ndarray, b: np.ndarray) -> float:
     """Signed angle [rad] from direction a to direction b."""
     return math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1])
@@ -395,7 +390,7 @@ def end_kinds(
     if turn is None:
         turn = _turn(t0, t1)
     if length is None:
-        length = _polygon_length(curve)
+        length = curve.polygon_length
     kinds = [run.start_kind, run.end_kind]
     bend = abs(turn)
     round_run = bend >= p.round_turn or (
@@ -458,7 +453,7 @@ def extract_curves(
         for i in chain:  # the pieces' own turns and the turns at the joints between them
             t0, t1 = _end_tangents(curves[i])
             turn += _turn(t0, t1) + (0.0 if prev is None else _turn(prev, t0))
-            length += _polygon_length(curves[i])
+            length += curves[i].polygon_length
             prev = t1
         joined = len(chain) > 1
         for i in chain:
