@@ -134,3 +134,36 @@ def test_a_new_map_too_poor_for_a_zone_is_found_from_an_anchor_and_its_curves() 
 def _new_tree_in(world, world_xy: np.ndarray, T: Pose):
     """The new SRT through world positions, in the new map frame (T: new → world)."""
     return tree_through(world, world_xy).transformed(T.inverse())
+
+
+def test_a_map_that_failed_the_tracking_is_merged_where_the_robot_was_lost() -> None:
+    """A detection without a kidnap (the tracking failed on a drifted old map): the new map is the
+    old place, but contradicts the old map there (here 12 m of walls inside room R2 where the old
+    laser saw free space: agreement 0.92, under the 0.95 a transform found anywhere needs). Near
+    the pose where the tracking was lost it is merged; from 2 m away, or not knowing where, it is
+    not."""
+    T = Pose(-9.0, 4.0, 2.2)
+    inside = (
+        [[9, 1.5], [13, 1.5]],
+        [[9, 4.5], [13, 4.5]],
+        [[9.5, 2], [9.5, 4]],
+        [[12.5, 2], [12.5, 4]],
+    )
+    walls = [fit_curve(polyline_points(np.array(v, float), 0.02)) for v in inside]
+    new = [c.transformed(T.inverse()) for c in _region((7.9, -0.1), (14.1, 8.1)) + walls]
+    at = np.array([[11.0, 4.5], [11.0, 7.0], [13.0, 7.0], [9.0, 7.0]])
+    west = _region((-0.1, -0.1), (17.0, 14.1))
+    tree = tree_through(WORLD, WEST_NODES)
+    for lost_at, merged in (
+        (None, False),
+        (T, True),
+        (T.compose(Pose(0.3, 0.2, 0.05)), True),
+        (T.compose(Pose(2.0, 0.0, 0.0)), False),
+    ):
+        old = OldMap(west, tree, lost_at=lost_at)
+        r = old.relocalize(new, T.inverse_transform_points(at), _new_tree(at, T))
+        assert 0.7 < r.candidates[0][1].agreement < 0.95
+        assert (r.status is RecoveryStatus.RECOVERED) is merged, lost_at
+        if merged:
+            dxy, dth = _err(r.transform, T, (11.0, 4.5))
+            assert dxy <= 0.01 and dth <= 0.005

@@ -36,10 +36,18 @@ from bsplam.kidnap.matching import (
     SignatureStore,
     transforms_differ,
 )
-from bsplam.kidnap.merge import CurveView, FinalFit, final_check
+from bsplam.kidnap.merge import MIN_OVERLAP_M, CurveView, FinalFit, final_check
 from bsplam.kidnap.signature import MIN_LANDMARKS, Signature, make_signature
 
 ZONE_RADIUS_M = 4.0  # [m] a zone: the landmarks within the laser's range of a node
+LOST_RADIUS_M = 0.5  # [m] a transform putting the new map's origin this close to the pose where
+LOST_TURN_RAD = 0.1  # [rad] ... the tracking was lost (and this little turned) says "not carried
+# away": the detection was the old map failing the tracking (a loop closed onto a drifted part
+# of it, lirmm seed 4 at step 3920: the map there held one wall twice, 0.3 m apart), ...
+LOST_MIN_AGREEMENT = 0.7  # ... and is merged when this share of the new curves agrees with the old
+# map, not the MIN_AGREEMENT (0.95) a transform found anywhere needs: the old map near where it
+# failed contradicts the new one by its own drift (there 0.78-0.86 over 28-68 m of overlap, the
+# transform 2-4 cm from the lost pose); look-alikes are still refused (`has_twin`, uniqueness)
 MAX_ZONE_LANDMARKS = 12  # the nearest 12: a code of 66 distances, sub-sets of the 10 most central
 
 
@@ -82,7 +90,8 @@ class OldMap:
     """The auxiliary structure of the paper: the map built before the kidnap, ready to be found.
 
     `curves` and `tree` in the old map frame; `tol`: the matching tolerance (from the measured
-    landmark noise by default).
+    landmark noise by default); `lost_at`: the pose estimate (old map frame) when the kidnap was
+    detected, where a robot that was not carried away still is (`LOST_RADIUS_M`).
     """
 
     def __init__(
@@ -90,9 +99,11 @@ class OldMap:
         curves: Sequence[Curve],
         tree: Tree,
         tol: MatchTolerance | None = None,
+        lost_at: Pose | None = None,
     ) -> None:
         self.curves = tuple(curves)
         self.tree = tree
+        self.lost_at = lost_at
         self.tol = tol or MatchTolerance.from_noise(LANDMARK_SIGMA_M)
         self.landmarks = landmark_positions(extract_landmarks(self.curves))
         self.store = SignatureStore()
@@ -176,6 +187,20 @@ class OldMap:
         robot = np.atleast_2d(centers)[0]
         return self._by_anchors(new_curves, landmarks, robot, new_tree) or found
 
+    def _found_where_lost(self, fit: FinalFit) -> bool:
+        """True when `fit` puts the new map's origin where the tracking was lost
+        (`LOST_RADIUS_M`, `LOST_TURN_RAD`) and enough of the new curves on the old ones
+        (`LOST_MIN_AGREEMENT`, `merge.MIN_OVERLAP_M`)."""
+        if self.lost_at is None or math.isnan(fit.mean_distance_m):
+            return False
+        d = self.lost_at.between(fit.transform)
+        return (
+            math.hypot(d.x, d.y) <= LOST_RADIUS_M
+            and abs(d.theta) <= LOST_TURN_RAD
+            and fit.overlap_m >= MIN_OVERLAP_M
+            and fit.agreement >= LOST_MIN_AGREEMENT
+        )
+
     @cached_property
     def _anchor_grid(self) -> tuple[OldMapGrid, np.ndarray]:
         """The old map's grids and anchor points for `_by_anchors`, built on its first use."""
@@ -235,7 +260,9 @@ class OldMap:
             ):
                 confirmed.append((c, fit))
         if not confirmed:
-            return Relocalization(RecoveryStatus.UNCONFIRMED, candidates=tried)
+            confirmed = [(c, fit) for c, fit in tried if self._found_where_lost(fit)]
+            if len(confirmed) != 1:
+                return Relocalization(RecoveryStatus.UNCONFIRMED, candidates=tried)
         if len(confirmed) > 1 or self.has_twin(confirmed[0][0]):
             return Relocalization(RecoveryStatus.AMBIGUOUS, candidates=tried)
         cand, fit = confirmed[0]

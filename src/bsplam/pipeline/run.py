@@ -269,7 +269,7 @@ class SplamRun:
         from bsplam.mapping.curvemap import CurveMap
 
         if self.old is None:  # kidnapped again before a recovery: the first old map is kept
-            old = OldMap(self.curve_map.curves, self.explorer.tree)
+            old = OldMap(self.curve_map.curves, self.explorer.tree, lost_at=self.localizer.pose)
             if old.resolvable:
                 self.old = (old, self.curve_map, self.frame)
             else:  # nothing distinctive stored: the paper discards the old map
