@@ -112,7 +112,8 @@ def rmse(e: np.ndarray) -> float:
 # reckoning 1.38 / 0.86 / 0.42 / 1.61, 0.78 / 0.61 / 0.97 / 0.67 m). What is left: the first lap
 # maps C1 and the north corridor while the pose drifts (the odometry's random error where nothing
 # observes the along-corridor direction, a slow heading walk that noisy maps carry), there is no
-# loop closure, and the second lap localizes against that bent map. Strict: a seed that reaches the target fails its xfail.
+# loop closure, and the second lap localizes against that bent map. Strict: a seed that reaches
+# the target fails its xfail.
 NOT_MET = "issue 3 target not met for this seed: 0.082 m RMSE (seed 2, see above)"
 
 

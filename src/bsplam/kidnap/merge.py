@@ -55,7 +55,8 @@ class FinalFit:
     `transform`: refined by the point-to-curve fit (the candidate's when the fit failed);
     `mean_distance_m`: mean distance of the samples lying on old curves; `overlap_m` /
     `contradiction_m`: length [m] of new curve on old curves / where the old laser saw free space;
-    `agreement`: overlap / (overlap + contradiction); `confirmed`: the transform may be merged.
+    `agreement`: overlap / (overlap + contradiction); `refined`: the point-to-curve fit
+    converged within MAX_REFINE_SHIFT_M / MAX_REFINE_TURN_RAD of the candidate.
     """
 
     transform: Pose
@@ -63,7 +64,17 @@ class FinalFit:
     overlap_m: float
     contradiction_m: float
     agreement: float
-    confirmed: bool
+    refined: bool
+
+    def confirmed_at(self, min_agreement: float) -> bool:
+        """The transform may be merged at `min_agreement`: refined, with MIN_OVERLAP_M of new
+        curve on old curves and at least that agreement."""
+        return self.refined and self.overlap_m >= MIN_OVERLAP_M and self.agreement >= min_agreement
+
+    @property
+    def confirmed(self) -> bool:
+        """The transform may be merged wherever it was found (MIN_AGREEMENT)."""
+        return self.confirmed_at(MIN_AGREEMENT)
 
 
 def sample_curves(curves: Sequence[Curve], spacing: float = SAMPLE_SPACING_M) -> np.ndarray:
@@ -125,15 +136,9 @@ def final_check(
     if new_tree is not None and len(new_tree):
         contradiction += _old_walls_seen_through(P, old, T, new_tree)
     agreement = overlap / max(overlap + contradiction, 1e-12)
-    confirmed = (
-        ref is not None
-        and shift <= MAX_REFINE_SHIFT_M
-        and turn <= MAX_REFINE_TURN_RAD
-        and overlap >= MIN_OVERLAP_M
-        and agreement >= MIN_AGREEMENT
-    )
+    refined = ref is not None and shift <= MAX_REFINE_SHIFT_M and turn <= MAX_REFINE_TURN_RAD
     mean = float(np.mean(d[on])) if np.any(on) else math.nan
-    return FinalFit(T, mean, overlap, contradiction, agreement, bool(confirmed))
+    return FinalFit(T, mean, overlap, contradiction, agreement, refined)
 
 
 def _seen_through(points: np.ndarray, tree: Tree | None) -> int:

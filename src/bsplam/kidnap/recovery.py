@@ -36,7 +36,7 @@ from bsplam.kidnap.matching import (
     SignatureStore,
     transforms_differ,
 )
-from bsplam.kidnap.merge import MIN_OVERLAP_M, CurveView, FinalFit, final_check
+from bsplam.kidnap.merge import CurveView, FinalFit, final_check
 from bsplam.kidnap.signature import MIN_LANDMARKS, Signature, make_signature
 
 ZONE_RADIUS_M = 4.0  # [m] a zone: the landmarks within the laser's range of a node
@@ -189,17 +189,11 @@ class OldMap:
 
     def _found_where_lost(self, fit: FinalFit) -> bool:
         """True when `fit` puts the new map's origin where the tracking was lost
-        (`LOST_RADIUS_M`, `LOST_TURN_RAD`) and enough of the new curves on the old ones
-        (`LOST_MIN_AGREEMENT`, `merge.MIN_OVERLAP_M`)."""
-        if self.lost_at is None or math.isnan(fit.mean_distance_m):
+        (`LOST_RADIUS_M`, `LOST_TURN_RAD`) and is confirmed at `LOST_MIN_AGREEMENT`."""
+        if self.lost_at is None or not fit.confirmed_at(LOST_MIN_AGREEMENT):
             return False
         d = self.lost_at.between(fit.transform)
-        return (
-            math.hypot(d.x, d.y) <= LOST_RADIUS_M
-            and abs(d.theta) <= LOST_TURN_RAD
-            and fit.overlap_m >= MIN_OVERLAP_M
-            and fit.agreement >= LOST_MIN_AGREEMENT
-        )
+        return math.hypot(d.x, d.y) <= LOST_RADIUS_M and abs(d.theta) <= LOST_TURN_RAD
 
     @cached_property
     def _anchor_grid(self) -> tuple[OldMapGrid, np.ndarray]:
