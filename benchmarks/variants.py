@@ -53,17 +53,22 @@ def main() -> None:
         rows = [f.result() for f in futures]
     print(
         f"{'world':<12} {'seed':>4} {'ATE m':>7} {'map m':>7} {'coll.':>5} {'complete':>8} "
-        f"{'false kidnaps':>13}"
+        f"{'false kidnaps':>13} {'online ATE':>10} {'online map':>10}"
     )
     for (w, s), m in zip(jobs, rows):
         print(
             f"{w:<12} {s:>4} {m['ate_rmse_m']:>7.3f} {m['map_error_m']:>7.3f} "
             f"{m['collisions']:>5} {m['exploration_complete']!s:>8} "
-            f"{m['false_kidnap_detections']:>13}"
+            f"{m['false_kidnap_detections']:>13} {m.get('online_ate_rmse_m', float('nan')):>10.3f} "
+            f"{m.get('online_map_error_m', float('nan')):>10.3f}"
         )
     for w in a.worlds:
         ate = [m["ate_rmse_m"] for (ww, _), m in zip(jobs, rows) if ww == w]
-        print(f"mean ATE {w}: {np.mean(ate):.3f} m over {len(ate)} seeds")
+        online = [m.get("online_ate_rmse_m", np.nan) for (ww, _), m in zip(jobs, rows) if ww == w]
+        print(
+            f"mean ATE {w}: {np.mean(ate):.3f} m over {len(ate)} seeds "
+            f"(online, before loop closure: {np.mean(online):.3f} m)"
+        )
 
 
 if __name__ == "__main__":

@@ -207,6 +207,13 @@ def run(
     explorer: Annotated[
         str, typer.Option("--explorer", help="srt (the paper's) or frontier (Yamauchi 1997).")
     ] = "srt",
+    no_loop_closure: Annotated[
+        bool,
+        typer.Option(
+            "--no-loop-closure",
+            help="Skip the keyframe pose graph at the end: outputs are the online estimate.",
+        ),
+    ] = False,
 ) -> None:
     """Explore WORLD with SRT exploration, B-spline localization and kidnap recovery."""
     from rich.console import Console
@@ -221,16 +228,20 @@ def run(
             outcome = execute_compare(world, seed, kidnaps, max_steps, out, explorer, update)
         else:
             outcome = execute_run(
-                world, seed, kidnaps, max_steps, out, odometry_only, explorer, update
-            )
+                world, seed, kidnaps, max_steps, out, odometry_only, explorer, update,
+                loop_closure=not no_loop_closure,
+            )  # fmt: skip
     metrics = outcome.metrics
     table = Table(title=f"bsplam run {metrics['world']} (seed {seed}) → {outcome.out_dir}")
     table.add_column("metric")
     table.add_column("value", justify="right")
     for key in ("steps", "distance_m", "exploration_complete", "coverage", "ate_rmse_m",
-                "heading_rmse_rad", "odometry_ate_rmse_m", "map_error_m", "collisions",
+                "heading_rmse_rad", "odometry_ate_rmse_m", "online_ate_rmse_m", "map_error_m",
+                "online_map_error_m", "collisions",
                 "tree_nodes", "curves", "false_kidnap_detections"):  # fmt: skip
-        v = metrics.get(key)
+        if key not in metrics:  # the online_* keys: only after a loop closure
+            continue
+        v = metrics[key]
         table.add_row(key, f"{v:.3f}" if isinstance(v, float) else str(v))
     for k in metrics.get("kidnaps", []):
         table.add_row(

@@ -133,3 +133,16 @@ def test_merged_links_the_new_tree_where_the_maps_overlap_not_at_its_root():
     far = _chain([inv.compose(Pose(x, 0.0, 0.0)) for x in (9.0, 7.0)])
     apart, ids = old.merged(far, T, discard_within=0.3)
     assert apart.node(ids[0]).parent == 1 and apart.node(ids[1]).parent == ids[0]
+
+
+def test_moved_tree_keeps_its_structure_at_the_new_poses():
+    tree = _chain([Pose(0.0, 0.0, 0.0), Pose(1.0, 0.0, 0.5)])
+    a, b = tree.nodes
+    tree.abandon(np.array([2.0, 1.0]))
+    poses = [Pose(0.1, 0.0, 0.0), Pose(1.2, 0.1, 0.45)]
+    moved = tree.moved(poses, np.array([[2.1, 1.0]]))
+    assert [n.pose for n in moved.nodes] == poses
+    assert moved.children(a.id) == (b.id,) and moved.node(b.id).parent == a.id
+    assert np.allclose(moved.abandoned, [[2.1, 1.0]])
+    with pytest.raises(ValueError):
+        tree.moved(poses[:1], np.zeros((1, 2)))

@@ -217,3 +217,21 @@ def test_out_that_is_a_file_is_refused(tmp_path: Path) -> None:
     cmd = [sys.executable, "-m", "bsplam", "run", str(WORLD), "--out", str(f), "--max-steps", "5"]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and "--out" in p.stderr
+
+
+def test_loop_closure_reports_the_online_estimate_it_corrected(full_run) -> None:
+    """The pose graph runs after the exploration: without it the same run's estimate is the
+    online one, to the digit, and the corrected map is at least as close to the walls."""
+    from bsplam.pipeline.run import RunOptions, SplamRun, run_metrics
+
+    m = full_run.metrics
+    lc = m["loop_closure"]
+    assert lc["keyframes"] > 0 and lc["sequential_edges"] > 0 and lc["loop_edges"] > 0
+    assert lc["odometry_edges"] == lc["keyframes"] - 1  # one epoch: no kidnap
+    world = load_world(str(WORLD))
+    online = run_metrics(SplamRun(world, RunOptions(seed=3, loop_closure=False)).run())
+    assert "loop_closure" not in online
+    assert online["ate_rmse_m"] == m["online_ate_rmse_m"]
+    assert online["map_error_m"] == m["online_map_error_m"]
+    assert online["steps"] == m["steps"]
+    assert m["map_error_m"] <= m["online_map_error_m"] + 0.005

@@ -9,6 +9,7 @@ vectorise on stacked arrays.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numba
@@ -198,6 +199,14 @@ class Tree:
         """The same tree with every node pose taken through T (map' = T ⊕ map); LSRs unchanged."""
         moved = [replace(n, pose=T.compose(n.pose)) for n in self._nodes]
         return Tree._from_nodes(moved, T.transform_points(self._abandoned))
+
+    def moved(self, poses: Sequence[Pose], abandoned: np.ndarray) -> Tree:
+        """The same tree with node i at `poses[i]` and the abandoned points (K, 2) at `abandoned`:
+        a correction that bends the map (loop closure) rather than moving it rigidly."""
+        if len(poses) != len(self._nodes) or len(abandoned) != len(self._abandoned):
+            raise ValueError("moved: one pose per node and one point per abandoned point")
+        nodes = [replace(n, pose=p) for n, p in zip(self._nodes, poses, strict=True)]
+        return Tree._from_nodes(nodes, abandoned)
 
     def rerooted(self, new_root: int) -> Tree:
         """The same nodes with `new_root` as root: parent links reversed along its path to the old

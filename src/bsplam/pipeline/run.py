@@ -49,6 +49,7 @@ class RunOptions:
     max_steps: int = DEFAULT_MAX_STEPS
     explorer: str = "srt"
     record_scans: bool = False  # keep every step's (odometry pose, scan) for baselines
+    loop_closure: bool = True  # the keyframe pose graph at the end (`backend.loop_closure`)
 
 
 @dataclass
@@ -193,6 +194,8 @@ class SplamRun:
             None  # (OldMap, its CurveMap, its frame) while kidnapped: the auxiliary structure
         )
         self.keyframes: list[tuple[int, int, Pose, Scan]] = []  # (step, frame, pose, scan)
+        self.keyframe_curves: dict[int, tuple[Curve, ...]] = {}  # step → its curves, robot frame
+        self.new_map_steps: list[int] = []  # steps at which a detection started a new map
         self.coverage_curve: list[tuple[int, float]] = []
         self.recorded: list[tuple[Pose, Scan]] = []
         self.step = 0
@@ -275,6 +278,7 @@ class SplamRun:
             else:  # nothing distinctive stored: the paper discards the old map
                 for k in pending:
                     k.unresolvable = True
+        self.new_map_steps.append(self.step)
         self.frame = max(self.frame_in_start) + 1
         self.frame_in_start[self.frame] = None
         self.curve_map = CurveMap()
@@ -295,6 +299,7 @@ class SplamRun:
         ):
             self.curve_map.integrate([c.transformed(pose) for c in observed])
             self.keyframes.append((self.step, self.frame, pose, scan))
+            self.keyframe_curves[self.step] = tuple(observed)
             self._last_key = pose
         return decision
 
@@ -453,6 +458,20 @@ class SplamRun:
             for k, f, p, s in self.keyframes
             if in_start.get(f) is not None
         ]
+        curves = [c.transformed(T_map) for c in self.curve_map.curves]
+        tree = self.explorer.tree
+        extra: dict = {}
+        closing = self.options.loop_closure and not self.options.odometry_only
+        if closing and keyframes and in_start.get(curves_frame) is not None:  # start-frame map
+            est_start, keyframes, curves, tree, extra = self._close_loops(
+                est_start,
+                np.array(odom[:n]).reshape(-1, 3),
+                keyframes,
+                curves,
+                gt[:n],
+                scored,
+                self.explorer.tree.transformed(T_map),
+            )
         return RunResult(
             world=self.world,
             options=self.options,
@@ -461,8 +480,8 @@ class SplamRun:
             est=est_start,
             odom=np.array(odom[:n]).reshape(-1, 3),
             scored=scored,
-            curves=[c.transformed(T_map) for c in self.curve_map.curves],
-            tree=self.explorer.tree,
+            curves=curves,
+            tree=tree,
             keyframes=keyframes,
             coverage_curve=np.array(self.coverage_curve, dtype=float).reshape(-1, 2),
             recorded=self.recorded,
@@ -475,8 +494,55 @@ class SplamRun:
             step_ms=np.array(step_ms),
             wall_s=wall_s,
             interrupted=interrupted,
+            extra=extra,
             extra_figures={"kidnap": self.kidnap_figures},
         )
+
+    def _close_loops(self, est, odom, keyframes, curves, gt, scored, tree):  # noqa: ANN001,ANN202
+        """The keyframe pose graph over the start-frame keyframes (`backend.loop_closure`): the
+        corrected trajectory, keyframes, rebuilt curve map and tree (start frame), and the
+        metrics of what it did (with the online trajectory's and map's errors beside them)."""
+        from bsplam.backend.loop_closure import (
+            Keyframe,
+            carried,
+            close_loops,
+            corrected_trajectory,
+            rebuild_map,
+        )
+        from bsplam.metrics import ate_rmse, map_error
+
+        epochs = np.searchsorted(
+            np.array(self.new_map_steps, dtype=int), np.arange(len(est)), "right"
+        )
+        kfs = [
+            Keyframe(k, p, Pose(*odom[k]), s, int(epochs[k]), self.keyframe_curves[k])
+            for k, p, s in keyframes
+        ]
+        closed = close_loops(kfs)
+        new_est = corrected_trajectory(est, epochs, kfs, closed.poses)
+        new_curves = list(rebuild_map(kfs, closed.poses).curves)
+        new_keyframes = [
+            (k, Pose(*p), s) for (k, _, s), p in zip(keyframes, closed.poses, strict=True)
+        ]
+        nodes = carried(np.array([n.pose for n in tree.nodes]), kfs, closed.poses)
+        abandoned = tree.abandoned
+        dropped = carried(np.column_stack([abandoned, np.zeros(len(abandoned))]), kfs, closed.poses)
+        new_tree = tree.moved([Pose(*p) for p in nodes], dropped[:, :2])
+        gt_arr = np.array(gt).reshape(-1, 3)
+        extra = {
+            "online_ate_rmse_m": ate_rmse(est, gt_arr, scored),
+            "online_map_error_m": map_error(curves, self.world.start, self.world),
+            "loop_closure": {
+                "keyframes": len(kfs),
+                "odometry_scale": closed.odometry_scale,
+                "odometry_edges": closed.odometry_edges,
+                "sequential_edges": closed.sequential_edges,
+                "loop_edges": closed.loop_edges,
+                "loop_edges_kept": closed.loop_edges_kept,
+                "iterations": closed.iterations,
+            },
+        }
+        return new_est, new_keyframes, new_curves, new_tree, extra
 
     def _frames_in_start(self) -> dict[int, Pose | None]:
         """Each frame's pose in the start frame, following the merges (new frame → older frame)."""
@@ -569,6 +635,7 @@ def execute_run(
     explorer: str = "srt",
     progress: ProgressCallback | None = None,
     record_scans: bool = False,
+    loop_closure: bool = True,
 ) -> RunOutcome:
     """Load, check, run and write one run; returns its metrics (what `bsplam run` and `bsplam
     sweep` do). Bad input raises `InputError` before anything is written."""
@@ -593,6 +660,7 @@ def execute_run(
         max_steps=max_steps or DEFAULT_MAX_STEPS,
         explorer=explorer,
         record_scans=record_scans,
+        loop_closure=loop_closure,
     )
     out = Path(out_dir) if out_dir is not None else Path("runs") / f"{world.name}-{seed}"
     from bsplam.io.outputs import prepare_out_dir
