@@ -229,7 +229,10 @@ def test_loop_closure_reports_the_online_estimate_it_corrected(full_run) -> None
     assert lc["keyframes"] > 0 and lc["sequential_edges"] > 0 and lc["loop_edges"] > 0
     assert lc["odometry_edges"] == lc["keyframes"] - 1  # one epoch: no kidnap
     world = load_world(str(WORLD))
-    online = run_metrics(SplamRun(world, RunOptions(seed=3, loop_closure=False)).run())
+    unclosed = SplamRun(world, RunOptions(seed=3, loop_closure=False)).run()
+    assert unclosed.online_est is None
+    assert np.array_equal(full_run.result.online_est, unclosed.est)  # kept for online scoring
+    online = run_metrics(unclosed)
     assert "loop_closure" not in online
     assert online["ate_rmse_m"] == m["online_ate_rmse_m"]
     assert online["map_error_m"] == m["online_map_error_m"]

@@ -98,7 +98,9 @@ def _run(args: dict) -> dict:
         record_scans=args.get("record", False),
     )
     r = o.result
-    out = {"metrics": o.metrics, "gt": r.gt, "est": r.est, "coverage_curve": r.coverage_curve}
+    online = r.est if r.online_est is None else r.online_est  # what the robot knew at each step
+    out = {"metrics": o.metrics, "gt": r.gt, "est": r.est, "online_est": online,
+           "coverage_curve": r.coverage_curve}  # fmt: skip
     if args.get("keep_result"):
         out["result"] = r
     if args.get("amcl"):
@@ -278,7 +280,7 @@ def kidnap(opts: ExperimentOptions) -> Report:
         (k,) = r["metrics"]["kidnaps"]
         s = k["step"]
         post = slice(s, s + POST_KIDNAP_STEPS)
-        ours = score_recovery(online_estimate(r["est"], k)[post], r["gt"][post])
+        ours = score_recovery(online_estimate(r["online_est"], k)[post], r["gt"][post])
         scores["bsplam"].append(ours)
         bad = k["recovered_step"] is not None and (k["pose_error_m"] or 0.0) > 0.3
         false_merges += int(bad)

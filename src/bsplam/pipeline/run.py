@@ -92,6 +92,7 @@ class RunResult:
     coverage_curve: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (step, cov.)
     recorded: list[tuple[Pose, Scan]] = field(default_factory=list)  # with `record_scans`
     extra: dict = field(default_factory=dict)  # more metrics.json keys
+    online_est: np.ndarray | None = None  # (T, 3) `est` before loop closure (None: not closed)
     extra_figures: dict = field(default_factory=dict)  # what the kidnap figure draws
 
 
@@ -461,8 +462,10 @@ class SplamRun:
         curves = [c.transformed(T_map) for c in self.curve_map.curves]
         tree = self.explorer.tree
         extra: dict = {}
+        online_est = None
         closing = self.options.loop_closure and not self.options.odometry_only
         if closing and keyframes and in_start.get(curves_frame) is not None:  # start-frame map
+            online_est = est_start
             est_start, keyframes, curves, tree, extra = self._close_loops(
                 est_start,
                 np.array(odom[:n]).reshape(-1, 3),
@@ -495,6 +498,7 @@ class SplamRun:
             wall_s=wall_s,
             interrupted=interrupted,
             extra=extra,
+            online_est=online_est,
             extra_figures={"kidnap": self.kidnap_figures},
         )
 
