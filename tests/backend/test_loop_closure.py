@@ -11,6 +11,7 @@ from bsplam.backend.loop_closure import (
     carried,
     close_loops,
     corrected_trajectory,
+    keyframe_graph,
     odometry_edge,
     rebuild_map,
     register,
@@ -21,6 +22,7 @@ from bsplam.localization.curve_index import CurveIndex
 from bsplam.localization.refine import point_normals
 from bsplam.mapping.fitting import extract_curves
 from bsplam.metrics import map_error
+from bsplam.scan import Scan
 from bsplam.sim.freespace import free_space
 from bsplam.sim.laser import Laser
 
@@ -70,13 +72,36 @@ def test_registration_recovers_a_known_relative_pose(office) -> None:  # noqa: A
                     guess, max_move=(0.02, 0.01)) is None  # fmt: skip
 
 
+def test_a_sparse_view_registers_onto_a_rich_one_either_way_round(office) -> None:  # noqa: ANN001
+    """A view that sees one sector only is registered on the full view's curves, whichever of
+    the two came first; the full view on the sector's few curves does not hold."""
+    world, laser = office
+    a = world.start
+    b = a.compose(Pose(0.4, 0.1, 0.25))
+    full = laser.scan(a)
+    seen = laser.scan(b)
+    sector = np.abs(seen.angles) < 0.5  # 57° of the 240°
+    ranges = np.where(sector, seen.ranges, seen.range_max)
+    sparse = Scan(ranges, seen.angle_min, seen.angle_increment, seen.range_min, seen.range_max)
+    truth = world.start.between(a), world.start.between(b)
+    views = [(truth[0], full), (truth[1], sparse)]
+    for order in (views, views[::-1]):
+        kfs = [Keyframe(k, p, p, s, 0, tuple(extract_curves(s))) for k, (p, s) in enumerate(order)]
+        graph = keyframe_graph(kfs)
+        (edge,) = graph.edges[graph.odometry :]  # one registration: the sparse view's points
+        assert kfs[edge.j].scan is sparse and kfs[edge.i].scan is full
+        err = kfs[edge.i].pose.between(kfs[edge.j].pose).between(edge.z)
+        assert np.hypot(err.x, err.y) < 0.01 and abs(err.theta) < 0.005
+
+
 def test_drifted_keyframes_are_brought_back_to_the_truth(office) -> None:  # noqa: ANN001
     world, laser = office
     rng = np.random.default_rng(5)
     truth_w = _tour(world, rng, 60)
     truth = [world.start.between(p) for p in truth_w]  # start frame
-    # the online estimate drifted: a heading error growing 1 mrad and 3 mm per keyframe
-    online = [p.compose(Pose(0.003 * k, -0.002 * k, 0.001 * k)) for k, p in enumerate(truth)]
+    # the online estimate drifted as a frame (the map it tracks bent with it): 3 mm and 1 mrad
+    # more per keyframe, so consecutive keyframes stay close in relative pose, as in a run
+    online = [Pose(0.003 * k, -0.002 * k, 0.001 * k).compose(p) for k, p in enumerate(truth)]
     kfs = _keyframes(world, laser, truth_w, online, rng)
     closed = close_loops(kfs)
     T = np.array([p.as_array() for p in truth])

@@ -6,8 +6,9 @@ drift, in the trajectory and in the curves. Here the keyframes (the scans the ma
 are registered against each other and the drift is spread over a pose graph (`pose_graph`):
 
 - consecutive keyframes of one tracking epoch (no new map was started between them, a kidnap
-  breaks the chain): an odometry edge, its information from the odometry noise model, and a
-  registration edge when the registration holds;
+  breaks the chain): an odometry edge, its information from the odometry noise model, and
+  registration edges (robust, as every registration: a wrong basin is always possible) when the
+  registration holds;
 - the odometry's distance scale is calibrated first (`odometry_scale`): along a featureless
   corridor the registrations do not see the motion and the odometry alone sets the corridor's
   length, so a wheel that reads 1 % long moves a whole wing 1 % of the corridor away;
@@ -20,6 +21,14 @@ to i's own scan (the localizer's `refine`, from the online relative pose), kept 
 REGISTRATION_MIN_INLIERS points and REGISTRATION_MIN_SHARE of j's points lie on them and it moved
 the relative pose less than REGISTRATION_MAX_MOVE; its information is the refinement's normal
 matrix JᵀWJ over REGISTRATION_SIGMA_M² (so a corridor constrains across, not along, itself).
+Every pair is registered both ways, each holding registration an edge of half the information
+(the two share the same two scans' noise): a curve fitted to one noisy scan is biased (a far
+wall's 1 % range noise, a short run's curvature), and one way only carries that fit's bias into
+the edge; the other way carries the other scan's. A sparse view
+(the first scans, turning on the spot) registered only onto a richer one's curves also holds
+where the reverse, the rich view onto the sparse view's few curves, does not: one way only left
+the start's keyframes hanging on one odometry edge (curves seed 5: keyframe RMSE 0.52 m against
+0.13 m both ways).
 Then the map is rebuilt: every keyframe's curves folded, in order, into a new curve map at its
 corrected pose; the poses between keyframes follow their keyframes' corrections.
 """
@@ -169,16 +178,16 @@ def odometry_scale(odometry: Sequence[Edge], sequential: Sequence[Edge]) -> floa
     least squares over the increments within SCALE_INLIER of it. 1 when fewer than
     SCALE_MIN_INCREMENTS agree, when the estimate is less sure than SCALE_MAX_STD, or outside
     SCALE_LIMITS."""
-    by_pair = {(e.i, e.j): e for e in odometry}
+    by_pair = {(e.i, e.j): e.z for e in odometry} | {(e.j, e.i): e.z.inverse() for e in odometry}
     rows = []  # (registered / odometric distance, weight w d² [1])
     for reg in sequential:
-        odo = by_pair.get((reg.i, reg.j))
-        if odo is None:
+        move = by_pair.get((reg.i, reg.j))  # the odometric increment the registration measured
+        if move is None:
             continue
-        d = math.hypot(odo.z.x, odo.z.y)
+        d = math.hypot(move.x, move.y)
         if d < SCALE_MIN_MOVE_M:
             continue
-        u = np.array([odo.z.x / d, odo.z.y / d, 0.0])
+        u = np.array([move.x / d, move.y / d, 0.0])
         w = float(u @ reg.information @ u)  # [1/m²] how well the registration sees the move
         rows.append((float(u[:2] @ (reg.z.x, reg.z.y)) / d, w * d * d))
     if len(rows) < SCALE_MIN_INCREMENTS:
@@ -223,18 +232,22 @@ def keyframe_graph(keyframes: Sequence[Keyframe]) -> KeyframeGraph:
     def index(i: int) -> CurveIndex:
         return CurveIndex(keyframes[i].curves)
 
-    def registration_edge(i: int, j: int, robust: bool) -> Edge | None:
-        if not keyframes[i].curves:
-            return None
-        guess = keyframes[i].pose.between(keyframes[j].pose)
-        d = travel[j] - travel[i]
+    def registration_edges(i: int, j: int) -> list[Edge]:
+        d = abs(travel[j] - travel[i])
         b_m, per_m, b_rad, per_rad = DRIFT_ALLOWANCE
         limit = (
             min(REGISTRATION_MAX_MOVE[0], b_m + per_m * d),
             min(REGISTRATION_MAX_MOVE[1], b_rad + per_rad * d),
         )
-        got = register(points[j], normals[j], index(i), guess, limit)
-        return None if got is None else Edge(i, j, got[0], got[1], robust)
+        out = []
+        for a, b in ((i, j), (j, i)):  # each way: b's points on the curves fitted to a's scan
+            if not keyframes[a].curves:
+                continue
+            guess = keyframes[a].pose.between(keyframes[b].pose)
+            got = register(points[b], normals[b], index(a), guess, limit)
+            if got is not None:
+                out.append(Edge(a, b, got[0], 0.5 * got[1], robust=True))
+        return out
 
     odometry: list[Edge] = []
     sequential: list[Edge] = []
@@ -243,9 +256,8 @@ def keyframe_graph(keyframes: Sequence[Keyframe]) -> KeyframeGraph:
         if a.epoch != b.epoch:
             continue
         odometry.append(odometry_edge(i, i + 1, a.odom, b.odom))
-        if (e := registration_edge(i, i + 1, robust=False)) is not None:
-            sequential.append(e)
-    loops = [e for i, j in _loop_candidates(X0) if (e := registration_edge(i, j, True)) is not None]
+        sequential += registration_edges(i, i + 1)
+    loops = [e for i, j in _loop_candidates(X0) for e in registration_edges(i, j)]
     scale = odometry_scale(odometry, sequential)
     odometry = [
         odometry_edge(e.i, e.j, keyframes[e.i].odom, keyframes[e.j].odom, scale) for e in odometry
