@@ -289,6 +289,12 @@ def rebuild_map(keyframes: Sequence[Keyframe], poses: np.ndarray) -> CurveMap:
     return curve_map
 
 
+def _with_keyframe(p: Pose, keyframe: Keyframe, corrected: np.ndarray) -> np.ndarray:
+    """p (online map) moved with its keyframe: its pose relative to the keyframe kept, the
+    keyframe at its `corrected` pose (3,)."""
+    return Pose(*corrected).compose(keyframe.pose.between(p)).as_array()
+
+
 def carried(poses: np.ndarray, keyframes: Sequence[Keyframe], corrected: np.ndarray) -> np.ndarray:
     """Poses (M, 3) of things placed in the online map (tree nodes, points with θ = 0) moved
     with the correction of the keyframe nearest each: its pose relative to that keyframe kept."""
@@ -299,7 +305,7 @@ def carried(poses: np.ndarray, keyframes: Sequence[Keyframe], corrected: np.ndar
     _, nearest = cKDTree(online[:, :2]).query(P[:, :2])
     return np.array(
         [
-            Pose(*corrected[k]).compose(keyframes[k].pose.between(Pose(*p))).as_array()
+            _with_keyframe(Pose(*p), keyframes[k], corrected[k])
             for p, k in zip(P, nearest, strict=True)
         ]
     ).reshape(-1, 3)
@@ -331,11 +337,11 @@ def corrected_trajectory(
         frac = np.where(ts < s[0], 0.0, frac)
         for t, a, b, f in zip(ts, ks[after], ks[nxt], frac, strict=True):
             p = Pose(*est[t])
-            pa = Pose(*poses[a]).compose(keyframes[a].pose.between(p)).as_array()
+            pa = _with_keyframe(p, keyframes[a], poses[a])
             if f <= 0.0 or a == b:
                 out[t] = pa
                 continue
-            pb = Pose(*poses[b]).compose(keyframes[b].pose.between(p)).as_array()
+            pb = _with_keyframe(p, keyframes[b], poses[b])
             out[t, :2] = (1 - f) * pa[:2] + f * pb[:2]
             out[t, 2] = wrap_angle(pa[2] + f * wrap_angle(pb[2] - pa[2]))
     return out

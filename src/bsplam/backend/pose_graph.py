@@ -130,9 +130,14 @@ def optimize(
     return GraphSolution(X, iterations, cost, w)
 
 
-def _check_gauge(n: int, src: np.ndarray, dst: np.ndarray, fixed: list[int]) -> None:
+def _component_labels(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """The connected component of each of the n poses, edges taken both ways."""
     adjacency = sp.coo_matrix((np.ones(len(src)), (src, dst)), shape=(n, n))
-    _, labels = connected_components(adjacency, directed=False)
+    return connected_components(adjacency, directed=False)[1]
+
+
+def _check_gauge(n: int, src: np.ndarray, dst: np.ndarray, fixed: list[int]) -> None:
+    labels = _component_labels(n, src, dst)
     anchored = set(labels[fixed]) if fixed else set()
     if set(labels) - anchored:
         raise ValueError("a connected component of the pose graph has no fixed pose")
@@ -142,7 +147,5 @@ def component_anchors(n: int, edges: Sequence[Edge]) -> list[int]:
     """The first pose of each connected component of the graph (isolated poses included)."""
     src = np.array([e.i for e in edges], dtype=int)
     dst = np.array([e.j for e in edges], dtype=int)
-    adjacency = sp.coo_matrix((np.ones(len(src)), (src, dst)), shape=(n, n))
-    _, labels = connected_components(adjacency, directed=False)
-    _, first = np.unique(labels, return_index=True)
+    _, first = np.unique(_component_labels(n, src, dst), return_index=True)
     return sorted(int(f) for f in first)
