@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from mapping_scenes import LASER, Scene, room_with_pillar, scan_of
 from scipy.interpolate import make_lsq_spline
 
+from bsplam.geometry.curve import Curve
 from bsplam.geometry.se2 import Pose
 from bsplam.mapping.fitting import chord_parameters, extract_curves, fit_points, fit_spline
 from bsplam.mapping.segmentation import segment_scan
@@ -175,3 +176,21 @@ def test_control_polygon_bounds_the_arc_length_and_moves_rigidly(pose: Pose, see
     assert curve.polygon_length <= 1.05 * curve.length  # a fitted run: within a few %
     assert math.isclose(moved.polygon_length, curve.polygon_length, rel_tol=1e-9)
     assert math.isclose(moved.length, curve.length, rel_tol=1e-6)
+    carried = curve.transformed(pose)  # takes the known polygon length along: it must be right
+    fresh = Curve(carried.degree, carried.knots, carried.control_points)
+    assert math.isclose(carried.polygon_length, fresh.polygon_length, rel_tol=1e-9)
+
+
+def test_with_ends_changes_the_flags_only() -> None:
+    """`with_ends` shares the computed geometry (spline, arc-length table, polygon length, end
+    points): the copy must evaluate, measure and end exactly as a curve built afresh."""
+    curve = fit_points(_noisy_arc(np.random.default_rng(7)), 0.01)
+    _ = curve.length, curve.polygon_length, curve.endpoints  # fill the caches
+    flagged = curve.with_ends(True, False)
+    fresh = Curve(curve.degree, curve.knots, curve.control_points, True, False)
+    assert (flagged.start_is_end, flagged.end_is_end) == (True, False)
+    assert (curve.start_is_end, curve.end_is_end) == (False, False)
+    u = np.linspace(*fresh.domain, 50)
+    assert np.array_equal(flagged.evaluate(u), fresh.evaluate(u))
+    assert flagged.length == fresh.length and flagged.polygon_length == fresh.polygon_length
+    assert np.array_equal(flagged.endpoints, fresh.endpoints)

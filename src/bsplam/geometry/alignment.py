@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
+import numba
 import numpy as np
 
 from bsplam.geometry.se2 import Pose
@@ -40,6 +41,43 @@ def complete_graph_segments(
     )
 
 
+@numba.njit(cache=True)
+def _align(ref, curr, w):  # noqa: ANN001,ANN202 - compiled arrays
+    """eq. 3-5 over the complete graph of ref, curr (N, 2) with point weights w (N,): (e_x, e_y,
+    e_θ) and Σ c_ij. Compiled: the numpy form spends ~0.15 ms of a 16-point graph on call overhead."""
+    n = ref.shape[0]
+    c = np.empty(n * (n - 1) // 2)  # c_ij, in (i, j) order
+    ss = 0.0
+    sc = 0.0
+    k = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            rx, ry = ref[j, 0] - ref[i, 0], ref[j, 1] - ref[i, 1]
+            cx, cy = curr[j, 0] - curr[i, 0], curr[j, 1] - curr[i, 1]
+            c[k] = min(math.hypot(rx, ry), math.hypot(cx, cy)) * w[i] * w[j]
+            d = math.atan2(ry, rx) - math.atan2(cy, cx)  # eq. 3's α_ij^ref − α_ij^curr
+            ss += c[k] * math.sin(d)
+            sc += c[k] * math.cos(d)
+            k += 1
+    e_theta = math.atan2(ss, sc)
+    cs, sn = math.cos(e_theta), math.sin(e_theta)
+    tx = 0.0
+    ty = 0.0
+    k = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            mx = 0.5 * (curr[i, 0] + curr[j, 0])
+            my = 0.5 * (curr[i, 1] + curr[j, 1])
+            tx += c[k] * (0.5 * (ref[i, 0] + ref[j, 0]) - (cs * mx - sn * my))  # eq. 4
+            ty += c[k] * (0.5 * (ref[i, 1] + ref[j, 1]) - (sn * mx + cs * my))  # eq. 5
+            k += 1
+    total = c.sum()
+    if total > 0.0:
+        tx /= total
+        ty /= total
+    return tx, ty, e_theta, total
+
+
 def align_graphs(ref: np.ndarray, curr: np.ndarray, weights: np.ndarray | None = None) -> Pose:
     """The transform T with ref ≈ T(curr), from (N, 2) corresponding points, N ≥ 2.
 
@@ -48,22 +86,12 @@ def align_graphs(ref: np.ndarray, curr: np.ndarray, weights: np.ndarray | None =
     c_ij-weighted means of the midpoint differences M_ij^ref − M_ij^curr.
     `weights` (N,) optionally scales each point's segments (c_ij *= w_i w_j), e.g. inlier weights.
     """
-    ref = np.asarray(ref, float)
-    curr = np.asarray(curr, float)
+    ref = np.ascontiguousarray(ref, dtype=float)
+    curr = np.ascontiguousarray(curr, dtype=float)
     if ref.shape != curr.shape or ref.ndim != 2 or len(ref) < 2:
         raise ValueError("align_graphs needs two (N, 2) arrays of corresponding points, N >= 2")
-    pairs, a_ref, m_ref, l_ref = complete_graph_segments(ref)
-    _, a_cur, m_cur, l_cur = complete_graph_segments(curr)
-    c = np.minimum(l_ref, l_cur)
-    if weights is not None:
-        w = np.asarray(weights, float)
-        c = c * w[pairs[:, 0]] * w[pairs[:, 1]]
-    if not (c > 0).any():
+    w = np.ones(len(ref)) if weights is None else np.ascontiguousarray(weights, dtype=float)
+    x, y, theta, total = _align(ref, curr, w)
+    if not total > 0.0:
         raise ValueError("align_graphs: all points coincide; the rotation is unobservable")
-    diff = np.mod(a_ref - a_cur + math.pi, 2 * math.pi) - math.pi
-    # the arrays' own sum methods: np.sum's arithmetic (the same reduction) without its wrapper
-    e_theta = math.atan2(float((c * np.sin(diff)).sum()), float((c * np.cos(diff)).sum()))
-    cs, sn = math.cos(e_theta), math.sin(e_theta)
-    m_rot = m_cur @ np.array([[cs, sn], [-sn, cs]])
-    e_xy = (c[:, None] * (m_ref - m_rot)).sum(axis=0) / c.sum()
-    return Pose(float(e_xy[0]), float(e_xy[1]), e_theta)
+    return Pose(x, y, theta)

@@ -18,6 +18,7 @@ from bsplam.geometry.se2 import Pose
 
 ARC_SAMPLES_PER_SPAN = 16  # points per knot span for the arc-length table and the dense polyline
 NEWTON_ITERATIONS = 3  # closest-point refinement after the polyline projection
+_GEOMETRY_CACHE = ("spline", "endpoints", "_arc_table", "polygon_length")  # cached properties
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,14 +152,26 @@ class Curve:
 
     # -- transforms ---------------------------------------------------------------------------
     def transformed(self, pose: Pose) -> Curve:
-        """The curve moved rigidly by `pose` (points in pose's frame → parent frame)."""
-        return Curve(
+        """The curve moved rigidly by `pose` (points in pose's frame → parent frame); its
+        `polygon_length`, once known, comes along (a rigid motion keeps lengths)."""
+        out = Curve(
             self.degree,
             self.knots,
             pose.transform_points(self.control_points),
             self.start_is_end,
             self.end_is_end,
         )
+        if "polygon_length" in self.__dict__:
+            out.__dict__["polygon_length"] = self.__dict__["polygon_length"]
+        return out
+
+    def with_ends(self, start_is_end: bool, end_is_end: bool) -> Curve:
+        """The same curve with other end flags, sharing what it has computed of its geometry."""
+        out = Curve(self.degree, self.knots, self.control_points, start_is_end, end_is_end)
+        for name in _GEOMETRY_CACHE:
+            if name in self.__dict__:
+                out.__dict__[name] = self.__dict__[name]
+        return out
 
     def reversed(self) -> Curve:
         """The same curve traversed from its end to its start (same domain)."""

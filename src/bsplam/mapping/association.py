@@ -30,7 +30,6 @@ from scipy.spatial import cKDTree
 from bsplam.geometry.curve import Curve
 from bsplam.mapping.fitting import sample_curve
 
-_PERP = np.array([-1.0, 1.0])  # (t_y, t_x) * _PERP: a unit tangent turned +90°
 MAP_SPACING_M = 0.05  # [m] map curve samples: the chord then strays < 1.3 mm from a 0.25 m-radius
 # pillar (Δs²/8R), well under the laser noise
 
@@ -255,6 +254,40 @@ def _overlap_core(obs_s, obs_t, dist, clamped, assigned, proj_t, gate, cos_max, 
     return a, b, ok, dsum, length_obs
 
 
+@numba.njit(cache=True)
+def _masked_mean_max(d, ok):  # noqa: ANN001,ANN202
+    """Mean and max of d where ok (at least one): three numpy calls' overhead, compiled away."""
+    total = 0.0
+    top = -np.inf
+    count = 0
+    for k in range(len(d)):
+        if ok[k]:
+            total += d[k]
+            top = max(top, d[k])
+            count += 1
+    return total / count, top
+
+
+@numba.njit(cache=True)
+def _overlap_pairs(obs_points, foot, tangent, ok):  # noqa: ANN001,ANN202
+    """The overlap's observed points, their feet on the map curve and the map normals there
+    (tangent turned +90°: (-t_y, t_x)), each (K, 2), K = the ok count."""
+    n = 0
+    for k in range(len(ok)):
+        n += ok[k]
+    a = np.empty((n, 2))
+    b = np.empty((n, 2))
+    c = np.empty((n, 2))
+    m = 0
+    for k in range(len(ok)):
+        if ok[k]:
+            a[m, 0], a[m, 1] = obs_points[k, 0], obs_points[k, 1]
+            b[m, 0], b[m, 1] = foot[k, 0], foot[k, 1]
+            c[m, 0], c[m, 1] = -tangent[k, 1], tangent[k, 0]
+            m += 1
+    return a, b, c
+
+
 def evaluate_overlap(
     obs: ObservedSamples,
     proj: Projection,
@@ -283,8 +316,7 @@ def evaluate_overlap(
     if a < 0:
         return None
     length_obs = float(length_obs)
-    d = proj.distance[ok]
-    mean_d = float(d.sum()) / len(d)  # np.mean's own sum and division, without its overhead
+    mean_d, max_d = _masked_mean_max(proj.distance, ok)
     if mean_d > p.max_mean_distance_m:  # test 1
         return None
     length_map = float(abs(proj.s[b] - proj.s[a]))
@@ -294,16 +326,18 @@ def evaluate_overlap(
     pairs = _end_test(obs, proj, target, a, b, rev, p)  # test 3
     if pairs is None:
         return None
-    t = proj.tangent[ok]
+    observed_points, map_points, map_normals = _overlap_pairs(
+        obs.points, proj.foot, proj.tangent, ok
+    )
     return Match(
         observed=observed_index,
         map_id=map_id,
-        observed_points=obs.points[ok],
-        map_points=proj.foot[ok],
-        map_normals=t[:, ::-1] * _PERP,  # (-t_y, t_x)
+        observed_points=observed_points,
+        map_points=map_points,
+        map_normals=map_normals,
         end_pairs=pairs,
         mean_distance=mean_d,
-        max_distance=float(d.max()),
+        max_distance=max_d,
         overlap_observed_m=length_obs,
         overlap_map_m=length_map,
         reversed=rev,

@@ -412,7 +412,7 @@ def fit_run(run: Run, params: FitParams | None = None, turn: float | None = None
     p = FitParams() if params is None else params
     curve = fit_points(run.points, run.sigma, knot_spacing=p.knot_spacing_m)
     k0, k1 = end_kinds(run, curve, p, turn)
-    return Curve(DEGREE, curve.knots, curve.control_points, k0.is_real, k1.is_real)
+    return curve.with_ends(k0.is_real, k1.is_real)
 
 
 def _rough_chains(runs: list[Run]) -> list[list[int]]:
@@ -465,7 +465,7 @@ def extract_curves(
                 length if joined else None,
             )
             c = curves[i]
-            out.append(Curve(DEGREE, c.knots, c.control_points, k0.is_real, k1.is_real))
+            out.append(c.with_ends(k0.is_real, k1.is_real))
     if pose is None:
         return out
     return [c.transformed(pose) for c in out]
