@@ -128,3 +128,18 @@ def test_scripted_drive_keeps_position_rmse_within_5cm(lirmm: World, seed: int) 
     assert rmse(err_odom) >= 10 * 0.05  # dead reckoning drifts ≥ 10× the target ...
     assert rmse(err_odom) >= 10 * rmse(err)  # ... and ≥ 10× what localization keeps
     assert statuses.get(LocalizationStatus.MISMATCH.value, 0) == 0  # never a false mismatch
+
+
+@pytest.mark.parametrize("seed", [2, 7])
+def test_scripted_drive_in_a_right_map_keeps_position_rmse_within_5cm(
+    lirmm: World, seed: int
+) -> None:
+    """The same drive with each scan's curves integrated at the true pose: what is left is the
+    localizer's own error, without the drift of mapping while tracking. The two seeds whose
+    tracking-and-mapping drive misses the target (0.082 and 0.133 m) keep 0.010 and 0.015 m
+    here (`benchmarks/drive_drift.py --oracle-map`: 0.010-0.016 m over seeds 0-7)."""
+    rows, statuses = drive(lirmm, seed, oracle_map=True)
+    err, err_odom = position_errors(rows)
+    assert rmse(err) <= 0.05
+    assert rmse(err_odom) >= 10 * rmse(err)
+    assert statuses.get(LocalizationStatus.MISMATCH.value, 0) == 0
