@@ -161,14 +161,16 @@ class Curve:
             self.start_is_end,
             self.end_is_end,
         )
-        if "polygon_length" in self.__dict__:
-            out.__dict__["polygon_length"] = self.__dict__["polygon_length"]
-        return out
+        return self._share_cache(out, ("polygon_length",))
 
     def with_ends(self, start_is_end: bool, end_is_end: bool) -> Curve:
         """The same curve with other end flags, sharing what it has computed of its geometry."""
         out = Curve(self.degree, self.knots, self.control_points, start_is_end, end_is_end)
-        for name in _GEOMETRY_CACHE:
+        return self._share_cache(out, _GEOMETRY_CACHE)
+
+    def _share_cache(self, out: Curve, names: tuple[str, ...]) -> Curve:
+        """`out` given the cached properties `names` this curve has computed already."""
+        for name in names:
             if name in self.__dict__:
                 out.__dict__[name] = self.__dict__[name]
         return out

@@ -216,8 +216,9 @@ def _chord_directions(pts):  # noqa: ANN001,ANN202
 def _overlap_core(obs_s, obs_t, dist, clamped, assigned, proj_t, gate, cos_max, min_overlap):  # noqa: ANN001,ANN202
     """The overlap of `evaluate_overlap`: the longest stretch a..b of ok samples (assigned, within
     the gate, a perpendicular foot, nearly parallel), single-sample gaps bridged; the ok mask inside
-    it, the sum of tangent dot products there, the overlap length on the observed curve. a = -1
-    when there is no stretch or it is too short (under `min_overlap`, fewer than 2 samples)."""
+    it, the sum of tangent dot products there, the overlap length on the observed curve, and the
+    mean and max of `dist` over the mask. a = -1 when there is no stretch or it is too short
+    (under `min_overlap`, fewer than 2 samples)."""
     n = len(obs_s)
     ok = np.zeros(n, dtype=np.bool_)
     dot = np.empty(n)
@@ -238,34 +239,24 @@ def _overlap_core(obs_s, obs_t, dist, clamped, assigned, proj_t, gate, cos_max, 
     if start >= 0 and prev - start > best_len:
         best_a, best_b = start, prev
     if best_a < 0:
-        return -1, -1, ok, 0.0, 0.0
+        return -1, -1, ok, 0.0, 0.0, 0.0, 0.0
     a, b = best_a, best_b
     count = 0
     dsum = 0.0
+    dist_sum = 0.0
+    dist_max = -np.inf
     for k in range(n):
         if k < a or k > b:
             ok[k] = False
         elif ok[k]:
             count += 1
             dsum += dot[k]
+            dist_sum += dist[k]
+            dist_max = max(dist_max, dist[k])
     length_obs = obs_s[b] - obs_s[a]
     if length_obs < min(min_overlap, 0.5 * obs_s[n - 1]) or count < 2:
-        return -1, -1, ok, 0.0, 0.0
-    return a, b, ok, dsum, length_obs
-
-
-@numba.njit(cache=True)
-def _masked_mean_max(d, ok):  # noqa: ANN001,ANN202
-    """Mean and max of d where ok (at least one): three numpy calls' overhead, compiled away."""
-    total = 0.0
-    top = -np.inf
-    count = 0
-    for k in range(len(d)):
-        if ok[k]:
-            total += d[k]
-            top = max(top, d[k])
-            count += 1
-    return total / count, top
+        return -1, -1, ok, 0.0, 0.0, 0.0, 0.0
+    return a, b, ok, dsum, length_obs, dist_sum / count, dist_max
 
 
 @numba.njit(cache=True)
@@ -302,7 +293,7 @@ def evaluate_overlap(
     `proj`: the observed samples projected on `target`; `assigned`: the samples for which `target`
     is the nearest map curve (a sample belongs to one wall only)."""
     p = params
-    a, b, ok, dot_sum, length_obs = _overlap_core(
+    a, b, ok, dot_sum, length_obs, mean_d, max_d = _overlap_core(
         obs.s,
         obs.tangents,
         proj.distance,
@@ -315,8 +306,7 @@ def evaluate_overlap(
     )
     if a < 0:
         return None
-    length_obs = float(length_obs)
-    mean_d, max_d = _masked_mean_max(proj.distance, ok)
+    length_obs, mean_d, max_d = float(length_obs), float(mean_d), float(max_d)
     if mean_d > p.max_mean_distance_m:  # test 1
         return None
     length_map = float(abs(proj.s[b] - proj.s[a]))
