@@ -101,8 +101,16 @@ class Run:
 DEFAULT = SRTParams()
 
 
-def explore(world: World, seed: int, params: SRTParams = DEFAULT, max_steps: int = 6000) -> Run:
-    """Drive the true robot with the true pose (start frame) as the estimate until `done`."""
+def explore(
+    world: World,
+    seed: int,
+    params: SRTParams = DEFAULT,
+    max_steps: int = 6000,
+    block_backtrack: int | None = None,
+) -> Run:
+    """Drive the true robot with the true pose (start frame) as the estimate until `done`.
+    `block_backtrack` = k: the k-th backtracking move (from 1) meets the bumper at once, held
+    until the explorer gives that move up (as an obstacle in the way would)."""
     sim = Sim(world, seed)
     explorer = SRTExplorer(world.robot, params, np.random.default_rng(seed))
     fs = free_space(world)
@@ -116,6 +124,11 @@ def explore(world: World, seed: int, params: SRTParams = DEFAULT, max_steps: int
         ends = np.column_stack([tp.x + r * np.cos(a), tp.y + r * np.sin(a)])
         fs.mark_beams(covered, np.array([tp.x, tp.y]), ends)
         d = explorer.step(sim.pose, sim.scan(), sim.bumped)
+        starts = d.backtracking and not (decisions and decisions[-1].backtracking)
+        if starts and block_backtrack is not None:
+            block_backtrack -= 1
+            while block_backtrack == 0 and not d.parent_unreachable:
+                d = explorer.step(sim.pose, sim.scan(), bumper=True)
         decisions.append(d)
         if d.done or d.stuck:
             break

@@ -81,6 +81,17 @@ def test_blocked_backtracking_reports_parent_unreachable_and_reroots():
     assert events[-1].new_node is not None and events[-1].new_node.parent == left
 
 
+@pytest.mark.parametrize("k", [1, 3])
+def test_a_blocked_backtrack_leaves_no_open_node_behind(k):
+    """Re-rooting at the node left behind keeps the branch back to the old root, whose nodes may
+    still have frontier: the exploration goes back to them and covers the world all the same."""
+    run = explore(three_rooms(), 0, block_backtrack=k)
+    assert sum(d.parent_unreachable for d in run.decisions) == 1
+    assert run.explorer.complete
+    assert run.coverage >= 0.9
+    assert run.collisions == 0
+
+
 def test_arrival_that_does_not_match_the_stored_view_reports_parent_unreachable():
     sim, ex, d = _until_backtracking(_dead_end())
     goal = Pose(d.target[0], d.target[1], sim.pose.theta)

@@ -7,7 +7,7 @@ import pytest
 from srt_scenes import LASER, ROBOT, polygon, world_of
 
 from bsplam.exploration.lsr import build_lsr
-from bsplam.exploration.motion import SegmentFollower, control_inputs, predict
+from bsplam.exploration.motion import SegmentFollower, control_inputs, predict, sweep_clear
 from bsplam.exploration.srt import SRTParams, candidate
 from bsplam.exploration.tree import Tree
 from bsplam.geometry.se2 import Pose, wrap_angle
@@ -125,3 +125,38 @@ def test_move_to_a_candidate_stays_inside_the_nodes_lsr(seed):
         local = node_pose.inverse_transform_points(xy)
         assert np.all(node.lsr.contains(local[1:], margin=-0.02))  # 2 cm: the path's wobble
         assert world.distance_to_walls(xy).min() > ROBOT.radius + 0.05
+
+
+def test_laser_guard_stops_a_drive_into_a_return_not_a_drive_along_or_away() -> None:
+    """`sweep_clear`: the robot-frame returns alone decide (no pose estimate in it)."""
+    radius, ahead = ROBOT.radius + 0.02, (0.07, 0.0)
+    wall_ahead = np.column_stack([np.full(21, 0.30), np.linspace(-0.5, 0.5, 21)])
+    assert not sweep_clear(wall_ahead, ahead, radius)  # 0.30 - 0.07 < 0.27: would touch
+    assert sweep_clear(wall_ahead + [0.5, 0.0], ahead, radius)
+    wall_beside = np.column_stack([np.linspace(-1.0, 1.0, 41), np.full(41, 0.30)])
+    assert sweep_clear(wall_beside, ahead, radius)  # along a wall 3 cm clear of the disc
+    assert not sweep_clear(wall_beside - [0.0, 0.05], ahead, radius)  # touching the disc
+    wall_behind = np.column_stack([np.full(21, -0.26), np.linspace(-0.5, 0.5, 21)])
+    assert sweep_clear(wall_behind, ahead, radius)  # moving away from it
+    assert sweep_clear(np.zeros((0, 2)), ahead, radius)
+    # the same scene turned by any angle, the move turned with it: the same verdicts
+    c, s = np.cos(0.7), np.sin(0.7)
+    R = np.array([[c, -s], [s, c]])
+    turned = (R @ np.array(ahead)).tolist()
+    assert not sweep_clear(wall_ahead @ R.T, turned, radius)
+    assert sweep_clear(wall_beside @ R.T, turned, radius)
+
+
+def test_guarded_follower_stops_short_of_a_wall_its_pose_estimate_does_not_know() -> None:
+    """A pose estimate 0.3 m short of the truth: the follower would drive the disc into the wall
+    in front; with that wall's returns as obstacles it stops before touching it."""
+    wall_x, dt = 2.0, 0.1
+    follower = SegmentFollower((0.0, 0.0), (wall_x - 0.1, 0.0), control_inputs(0.4, 1.0), dt)
+    truth, radius = Pose(0.0, 0.0, 0.0), ROBOT.radius
+    wall = np.column_stack([np.full(81, wall_x), np.linspace(-2.0, 2.0, 81)])
+    for _ in range(200):
+        est = Pose(truth.x - 0.3, truth.y, truth.theta)
+        v, w, _ = follower.command(est, truth.inverse_transform_points(wall), radius + 0.02, 0.05)
+        truth = Pose(*predict(truth, np.array([[v, w]]), dt)[0])
+        assert wall_x - truth.x > radius  # never touches
+    assert wall_x - truth.x == pytest.approx(radius + 0.02, abs=0.08)  # and got near

@@ -76,15 +76,49 @@ def _cost(x, y, th, seg, reverse):  # noqa: ANN001, ANN202 - numba scalars
 
 
 @numba.njit(cache=True)
-def _best_input(x, y, th, U, dt, seg, reverse):  # noqa: ANN001, ANN202 - numba arrays
-    """(index of the least-J entry of U, its J, J of standing still)."""
+def _sweep_clear(ex, ey, points, radius):  # noqa: ANN001, ANN202 - numba arrays
+    """False when the centre moving from the origin to (ex, ey) (robot frame) comes nearer than
+    `radius` to one of `points` (K, 2) and nearer than it starts: points the move leaves as far
+    or farther (beside, behind) do not count."""
+    length2 = ex * ex + ey * ey
+    for k in range(points.shape[0]):
+        qx, qy = points[k, 0], points[k, 1]
+        s = (qx * ex + qy * ey) / length2 if length2 > 0.0 else 0.0
+        s = min(max(s, 0.0), 1.0)
+        gap = math.hypot(qx - s * ex, qy - s * ey)
+        if gap < radius and gap < math.hypot(qx, qy) - 1e-9:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _best_input(x, y, th, U, dt, seg, reverse, obstacles, radius, lookahead):  # noqa: ANN001, ANN202
+    """(index of the least-J entry of U, its J, J of standing still). A forward entry whose
+    step plus `lookahead` [m] of straight travel would bring the disc of `radius` nearer to one of
+    `obstacles` (robot frame) is not admissible."""
     best, best_j = 0, math.inf
     for i in range(U.shape[0]):
+        if obstacles.shape[0] > 0 and U[i, 0] > 0.0:
+            ex, ey, eth = _predict(0.0, 0.0, 0.0, U[i, 0], U[i, 1], dt)
+            ex, ey = ex + lookahead * math.cos(eth), ey + lookahead * math.sin(eth)
+            if not _sweep_clear(ex, ey, obstacles, radius):
+                continue
         px, py, pth = _predict(x, y, th, U[i, 0], U[i, 1], dt)
         j = _cost(px, py, pth, seg, reverse)
         if j < best_j:
             best, best_j = i, j
     return best, best_j, _cost(x, y, th, seg, reverse)
+
+
+def sweep_clear(points: np.ndarray, end: tuple[float, float], radius: float) -> bool:
+    """False when moving the robot's centre straight from its position to `end` (robot frame,
+    m) brings it nearer than `radius` [m] to one of `points` (K, 2, robot frame: laser returns)
+    and nearer than it is now."""
+    P = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 2))
+    return bool(_sweep_clear(float(end[0]), float(end[1]), P, float(radius)))
+
+
+NO_OBSTACLES = np.zeros((0, 2))
 
 
 class SegmentFollower:
@@ -113,11 +147,28 @@ class SegmentFollower:
         """J of a pose (see the module doc)."""
         return float(_cost(pose.x, pose.y, pose.theta, self.seg, self.reverse))
 
-    def command(self, pose: Pose) -> tuple[float, float, float]:
+    def command(
+        self,
+        pose: Pose,
+        obstacles: np.ndarray = NO_OBSTACLES,
+        radius: float = 0.0,
+        lookahead: float = 0.0,
+    ) -> tuple[float, float, float]:
         """(v, ω, J now): the list_U entry whose predicted pose has the least J; (0, 0) when no
-        entry improves on standing still."""
+        entry improves on standing still. With `obstacles` (K, 2, robot frame [m]: this scan's
+        returns), a forward entry whose step plus `lookahead` [m] brings the disc of `radius` [m]
+        nearer to one of them is left out (a guard that needs no pose estimate)."""
         i, j, stand = _best_input(
-            pose.x, pose.y, pose.theta, self.U, self.dt, self.seg, self.reverse
+            pose.x,
+            pose.y,
+            pose.theta,
+            self.U,
+            self.dt,
+            self.seg,
+            self.reverse,
+            np.ascontiguousarray(obstacles, dtype=float),
+            radius,
+            lookahead,
         )
         if j >= stand:
             return 0.0, 0.0, float(stand)

@@ -28,11 +28,17 @@ parameter, so the paper's bare loop can be run for comparison):
   abandoned, so it never draws the robot again;
 - backtracking goes straight to the farthest ancestor whose LSR contains the robot, skipping
   ancestors with nothing left to explore (the segment is inside that ancestor's star-shaped
-  LSR, so it is safe), and retraces edges backwards rather than turning around.
+  LSR, so it is safe), and retraces edges backwards rather than turning around;
+- MOVE_TO drives on the pose estimate; a laser guard leaves out of list_U, step by step, any
+  forward input that would bring the disc within 2 cm of a return of the current scan, so an
+  estimate off by more than the safety margin stops the robot short of the wall instead of
+  driving it in (the move then ends as blocked).
 
 After a kidnap merge (`adopt`), the paper goes on "in the leaf nodes of the new structure": the
 merged tree's nodes that still have a frontier are gone back to along the tree, nearest first,
-once the robot is back at the root, and only then does the exploration end.
+once the robot is back at the root, and only then does the exploration end. A blocked backtrack
+re-roots the tree at the node left behind (the paper's "node son"); the branch back to the old
+root may still hold open nodes, so they too are gone back to, each once.
 """
 
 from __future__ import annotations
@@ -59,7 +65,7 @@ from bsplam.exploration.lsr import (
     bracketing_bins,
     build_lsr,
 )
-from bsplam.exploration.motion import SegmentFollower, control_inputs
+from bsplam.exploration.motion import NO_OBSTACLES, SegmentFollower, control_inputs
 from bsplam.exploration.tree import Node, Tree
 from bsplam.geometry.se2 import Pose, wrap_angle
 from bsplam.scan import Scan
@@ -121,6 +127,15 @@ class SRTParams:
     agreement_slope: float = 0.03  # ... plus this × its range: a 0.03 rad heading error [m/m]
     agreement_min: float = 0.5  # below this fraction of agreeing beams, the node does not match
     agreement_min_beams: int = 30  # fewer comparable beams: no verdict
+    # beyond the paper: MOVE_TO drives on the pose estimate, and an estimate off by more than
+    # `safety_margin` drives the disc into a wall; a forward input whose next `guard_lookahead`
+    # of travel brings the disc within `guard_margin` of a laser return of this very scan (robot
+    # frame: no pose in it) is left out of list_U for that step: MOVE_TO takes the best entry
+    # left, or stands (no progress for `blocked_steps` then ends the move as unreachable). The
+    # laser sees 240°: reversing (a backtrack retracing an edge) is not guarded
+    laser_guard: bool = True
+    guard_margin: float = 0.02
+    guard_lookahead: float = 0.05
 
 
 @dataclass(frozen=True)
@@ -462,7 +477,9 @@ class SRTExplorer:
         self._look: _Look | None = None
         self._finished: Decision | None = None
         self._route: list[int] = []  # nodes still to pass on the way to a RETURN move's goal
-        self._resume: set[int] = set()  # nodes of an adopted tree not yet gone back to
+        self._resume: set[int] = set()  # nodes of an adopted or re-rooted tree to go back to
+        self._returned: set[int] = set()  # nodes already gone back to (once each)
+        self._guarded = NO_OBSTACLES  # this step's returns the laser guard weighs (robot frame)
 
     # ------------------------------------------------------------------ public
     @property
@@ -483,6 +500,7 @@ class SRTExplorer:
         self._finished = None
         self._route = []
         self._resume = set()
+        self._returned = set()
 
     def adopt(self, tree: Tree, node_id: int, pose: Pose) -> None:
         """Continue on `tree` (e.g. a merged one) from node `node_id`: the robot first drives
@@ -499,6 +517,7 @@ class SRTExplorer:
         self._finished = None
         self._look = None
         self._resume = set(range(len(tree))) - {node_id}
+        self._returned = set()
         self._route = []
         self._start_move(MoveKind.RETURN, node_id, node_id, pose)
 
@@ -506,6 +525,7 @@ class SRTExplorer:
         """One 0.1 s step from the pose estimate (map frame), this step's scan and the bumper."""
         if self._finished is not None:
             return self._finished
+        self._guarded = self._guard_returns(scan)
         if self._look is not None:
             return self._continue_look(pose, scan)
         if self.current is None and self._move is None:
@@ -514,10 +534,26 @@ class SRTExplorer:
         assert move is not None
         if move.follower.remaining(pose) <= self.params.arrival_tol:
             return self._arrive(pose, scan)
-        v, w, cost = move.follower.command(pose)
+        v, w, cost = self._command(move.follower, pose)
         if self._blocked(move, cost, bumper):
             return self._unreachable(pose, scan)
         return Decision(v, w, target=move.goal, backtracking=move.kind is MoveKind.BACKTRACK)
+
+    def _guard_returns(self, scan: Scan) -> np.ndarray:
+        """The returns of `scan` (robot frame) near enough for the laser guard to weigh."""
+        p = self.params
+        if not p.laser_guard:
+            return NO_OBSTACLES
+        P = scan.points()
+        reach = self.robot.radius + p.guard_margin + self.robot.v_max * self.dt + p.guard_lookahead
+        return P[np.hypot(P[:, 0], P[:, 1]) < reach]
+
+    def _command(self, follower: SegmentFollower, pose: Pose) -> tuple[float, float, float]:
+        """MOVE_TO's input for this step, among the entries the laser guard admits."""
+        p = self.params
+        return follower.command(
+            pose, self._guarded, self.robot.radius + p.guard_margin, p.guard_lookahead
+        )
 
     # ------------------------------------------------------------------ internals
     def _new_lsr(self, views: list[tuple[Pose, Scan]]) -> LSR:
@@ -619,6 +655,9 @@ class SRTExplorer:
         assert anchor is not None
         self.tree = self.tree.rerooted(anchor)
         self._route = []
+        # the branch back to the old root may still have open nodes: each is gone back to once
+        # from the new root, as after a merge (a route through the blocked edge may now pass)
+        self._resume = set(range(len(self.tree))) - {anchor} - self._returned
         return _with(self._begin_node(pose, scan, anchor), parent_unreachable=True)
 
     def _plan(self, pose: Pose) -> Decision:
@@ -665,13 +704,14 @@ class SRTExplorer:
                     yield q, aim
 
     def _next_resume(self, pose: Pose) -> int | None:
-        """The nearest node of an adopted tree, not gone back to yet, with something left to do
+        """The nearest node of an adopted or re-rooted tree, not gone back to yet, with something left to do
         (each is looked at once, and none is the node planned at); None when there is none."""
         while self._resume:
             ids = np.array(sorted(self._resume))
             d = np.hypot(*(self.tree.positions[ids] - (pose.x, pose.y)).T)
             n = int(ids[int(np.argmin(d))])
             self._resume.discard(n)
+            self._returned.add(n)
             if not self._idle(n):
                 return n
         return None
@@ -735,7 +775,7 @@ class SRTExplorer:
         if follower.remaining(pose) <= self.params.arrival_tol:
             v, w = 0.0, 0.0
         else:
-            v, w, _ = follower.command(pose)
+            v, w, _ = self._command(follower, pose)
         return Decision(v, w, target=self._move.goal, backtracking=kind is MoveKind.BACKTRACK)
 
 
