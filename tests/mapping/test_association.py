@@ -126,9 +126,11 @@ def test_real_ends_must_agree() -> None:
     for obs in (past, short):
         assert match_pair(obs, target, p) is None
         assert match_pair(obs, target, lenient) is not None
-    # reversed direction: the observed start pairs with the map's end
+    # reversed direction: seen from the wall's other side, another surface ...
     rev = ObservedSamples.of(_segment_curve(3.05, 0.05, (True, False)), p.spacing_m)
-    m = match_pair(rev, target, p)
+    assert match_pair(rev, target, p) is None
+    # ... unless sides are not told apart: then the observed start pairs with the map's end
+    m = match_pair(rev, target, dataclasses.replace(p, same_side=False))
     assert m is not None and m.reversed
     np.testing.assert_allclose(m.end_pairs[0], [[3.05, 0.0], [3.0, 0.0]], atol=1e-3)
 

@@ -82,13 +82,30 @@ def test_an_observation_bridging_two_pieces_merges_them() -> None:
     cmap = CurveMap()
     ids = cmap.integrate([_line(0.0, 2.0, real=(True, False)), _line(3.0, 5.0, real=(False, True))])
     assert len(set(ids)) == 2 and len(cmap) == 2
-    (into,) = set(cmap.integrate([_line(3.6, 1.4)]))  # reversed direction, overlapping both
+    (into,) = set(cmap.integrate([_line(1.4, 3.6)]))  # overlapping both
     assert len(cmap) == 1 and cmap.ids == (into,)
     (wall,) = cmap.curves
     ends = wall.endpoints[np.argsort(wall.endpoints[:, 0])]
     np.testing.assert_allclose(ends, [[0.0, 0.0], [5.0, 0.0]], atol=0.01)
     assert wall.start_is_end and wall.end_is_end
     assert np.abs(wall.sample(0.05)[:, 1]).max() < 1e-3
+
+
+def test_the_two_faces_of_a_wall_are_two_curves() -> None:
+    """The same line seen from its other side (opposite direction: the laser on its right) ends
+    elsewhere (a room's corner on one face, the corridor running on along the other): a second
+    curve, each keeping its own ends."""
+    cmap = CurveMap()
+    (room,) = cmap.integrate([_line(0.0, 2.0, real=(True, True))])
+    (corridor,) = cmap.integrate([_line(5.0, -1.0)])
+    assert corridor != room and len(cmap) == 2
+    a, b = cmap.curve(room), cmap.curve(corridor)
+    assert a.start_is_end and a.end_is_end and not (b.start_is_end or b.end_is_end)
+    np.testing.assert_allclose(np.sort(a.endpoints[:, 0]), [0.0, 2.0], atol=0.01)
+    np.testing.assert_allclose(np.sort(b.endpoints[:, 0]), [-1.0, 5.0], atol=0.01)
+    # each face seen again from its own side extends that face only
+    cmap.integrate([_line(4.0, -0.5)])
+    assert len(cmap) == 2 and cmap.curve(room).endpoints[:, 0].max() < 2.05
 
 
 def test_a_false_real_end_is_overruled_by_a_wall_seen_running_on() -> None:

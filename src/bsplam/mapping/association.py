@@ -9,6 +9,12 @@ project inside the map curve, nearest to it among all map curves, nearly paralle
    on the map curve differ by little (the authors' addition, from the B-splines' parametric form);
 3. their ends agree (the paper's final check): where one curve has a real object end, the other
    does not run on past it, and where both have one it is at the same place on both.
+Beyond the paper, before these: both curves face the same way. A curve runs in scan order, the
+beams' increasing bearing, so the laser saw it from its left; a map curve keeps the direction of
+the curves it was fitted from. Curves overlapping in opposite directions were seen from opposite
+sides: the two faces of a wall, which end in different places (a face ends at each corner of the
+room it bounds, the other face of the same wall runs on along the corridor) and, on a real wall,
+lie its thickness apart. They are different surfaces, not one.
 A match carries corresponding points (observed sample ↔ its closest map point) every ~10 cm of the
 overlap, and the real-end pairs that passed check 3 (they pin the motion along a wall).
 
@@ -152,6 +158,8 @@ class AssociationParams:
     end_tol_m: float = 0.4  # [m] test 3: matching real ends at most this far apart
     strict_ends: bool = True  # test 3 rejects a curve running on past the other's real end; off
     # when integrating, where the union ends there instead
+    same_side: bool = True  # curves overlapping in opposite directions (seen from opposite sides:
+    # two faces of a wall) do not match
 
 
 class Match(NamedTuple):
@@ -313,6 +321,8 @@ def evaluate_overlap(
     if abs(length_obs - length_map) > p.length_tol_m + p.length_tol_rel * length_obs:  # test 2
         return None
     rev = bool(dot_sum < 0.0)
+    if rev and p.same_side:
+        return None
     pairs = _end_test(obs, proj, target, a, b, rev, p)  # test 3
     if pairs is None:
         return None

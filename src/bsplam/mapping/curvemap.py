@@ -67,7 +67,7 @@ class MapParams:
     """Association thresholds for integration (after correction) and for merging map curves."""
 
     integrate: AssociationParams = field(  # after correction: within a few cm of the map; a
-        # wall's other face (≥ 0.1 m away) is another curve
+        # wall's other face is another curve (seen from the other side: `same_side`)
         default_factory=lambda: AssociationParams(
             gate_m=0.2, max_mean_distance_m=0.08, strict_ends=False
         )
