@@ -107,8 +107,8 @@ def rmse(e: np.ndarray) -> float:
 # Issue 3's target, met for seeds 0, 1 and 3, not for 2. With the odometry's distance scale
 # calibrated online (`LocalizerParams.calibrate_odometry`: the simulated wheels read 1 % long, and
 # along the featureless stretches the pose follows them) and the curve map's cut-end redraw, the
-# RMSE over two true laps is 0.029 / 0.037 / 0.082 / 0.032 m for seeds 0-3 (0.057 / 0.036 /
-# 0.068 / 0.133 for seeds 4-7, seed 7 0.088 before the far-correction rule, see README; dead
+# RMSE over two true laps is 0.029 / 0.038 / 0.082 / 0.032 m for seeds 0-3 (0.058 / 0.042 /
+# 0.069 / 0.134 for seeds 4-7, seed 7 0.088 before the far-correction rule, see README; dead
 # reckoning 1.38 / 0.86 / 0.42 / 1.61, 0.78 / 0.61 / 0.97 / 0.67 m). What is left: the first lap
 # maps C1 and the north corridor while the pose drifts (the odometry's random error where nothing
 # observes the along-corridor direction, a slow heading walk that noisy maps carry), there is no
