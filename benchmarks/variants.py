@@ -3,8 +3,8 @@
 One full `bsplam run` per world and seed (the same as `bsplam run WORLD --seed S`), with the
 localizer's variant set in the worker before the run. A run is tens of thousands of closed-loop
 steps, and one different correction early sends the SRT elsewhere: on one seed a change says
-little. This prints each run's ATE / map error / collisions / false kidnap detections and the mean
-ATE per world.
+little. This prints each run's ATE / map error / collisions / coverage / false kidnap detections
+and the mean ATE per world.
 
 Variants (diagnosis, not options of bsplam):
 - `--end-weight W`: equivalent points of an associated pair of real ends (refine.END_WEIGHT, 3);
@@ -52,13 +52,13 @@ def main() -> None:
         futures = [pool.submit(one_run, w, s, a.end_weight, a.calibrate_odometry) for w, s in jobs]
         rows = [f.result() for f in futures]
     print(
-        f"{'world':<12} {'seed':>4} {'ATE m':>7} {'map m':>7} {'coll.':>5} {'complete':>8} "
+        f"{'world':<12} {'seed':>4} {'ATE m':>7} {'map m':>7} {'coll.':>5} {'cover':>5} {'complete':>8} "
         f"{'false kidnaps':>13} {'online ATE':>10} {'online map':>10}"
     )
     for (w, s), m in zip(jobs, rows):
         print(
             f"{w:<12} {s:>4} {m['ate_rmse_m']:>7.3f} {m['map_error_m']:>7.3f} "
-            f"{m['collisions']:>5} {m['exploration_complete']!s:>8} "
+            f"{m['collisions']:>5} {m['coverage']:>5.3f} {m['exploration_complete']!s:>8} "
             f"{m['false_kidnap_detections']:>13} {m.get('online_ate_rmse_m', float('nan')):>10.3f} "
             f"{m.get('online_map_error_m', float('nan')):>10.3f}"
         )
