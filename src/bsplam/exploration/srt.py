@@ -704,8 +704,8 @@ class SRTExplorer:
                     yield q, aim
 
     def _next_resume(self, pose: Pose) -> int | None:
-        """The nearest node of an adopted or re-rooted tree, not gone back to yet, with something left to do
-        (each is looked at once, and none is the node planned at); None when there is none."""
+        """The nearest node of an adopted or re-rooted tree, not gone back to yet, with something
+        left to do (each is looked at once, and none is the node planned at); None when none is."""
         while self._resume:
             ids = np.array(sorted(self._resume))
             d = np.hypot(*(self.tree.positions[ids] - (pose.x, pose.y)).T)

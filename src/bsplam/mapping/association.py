@@ -314,14 +314,14 @@ def evaluate_overlap(
     )
     if a < 0:
         return None
+    rev = bool(dot_sum < 0.0)
+    if rev and p.same_side:  # seen from the other side (module doc)
+        return None
     length_obs, mean_d, max_d = float(length_obs), float(mean_d), float(max_d)
     if mean_d > p.max_mean_distance_m:  # test 1
         return None
     length_map = float(abs(proj.s[b] - proj.s[a]))
     if abs(length_obs - length_map) > p.length_tol_m + p.length_tol_rel * length_obs:  # test 2
-        return None
-    rev = bool(dot_sum < 0.0)
-    if rev and p.same_side:
         return None
     pairs = _end_test(obs, proj, target, a, b, rev, p)  # test 3
     if pairs is None:
