@@ -16,6 +16,7 @@ from bsplam.kidnap.detector import (
     UNREACHABLE_WINDOW_STEPS,
     KidnapDetector,
     does_not_associate,
+    refutes_unseen,
     view_contradicted,
 )
 
@@ -39,6 +40,8 @@ REJECTED = Q(corrected=False, n_matched_curves=2, inlier_share=0.1, map_agreemen
 UNTESTED = Q(n_matched_curves=0, inlier_share=0.05, map_agreement=math.nan)  # nothing tested
 YOUNG_MAP = Q(n_matched_curves=0, inlier_share=0.5, map_agreement=0.95)  # short curves, view agrees
 OPEN_SPACE = Q(n_observed_curves=0, n_matched_curves=0, inlier_share=0.0)
+# too few returns to fit, while the beams go through the map in view (a kidnap into open space)
+BLIND = replace(OPEN_SPACE, nothing_to_match=True, corrected=False, map_agreement=0.0)
 EMPTY_MAP = Q(nothing_to_match=True, corrected=False, n_matched_curves=0, inlier_share=0.0)
 NO_MAP_IN_VIEW = Q(nothing_to_match=True, corrected=False, n_matched_curves=0, inlier_share=0.0)
 SHORT_CURVES = Q(n_matched_curves=0, inlier_share=0.6)  # nothing paired, but the points fit
@@ -88,6 +91,14 @@ def test_never_without_something_to_match(q: Q) -> None:
 
 def test_open_space_between_bad_scans_breaks_the_streak() -> None:
     assert run([LOST, LOST, OPEN_SPACE, LOST, LOST, GOOD] * 10) == []
+
+
+def test_a_kidnap_into_open_space_is_seen_through_the_map_in_view() -> None:
+    assert refutes_unseen(BLIND) and does_not_associate(BLIND)
+    assert run([GOOD] * 5 + [BLIND] * CONFIRM_SCANS) == [4 + CONFIRM_SCANS]
+    # the beams confirming the map in view, or too little of it tested, say nothing
+    assert run([GOOD] * 5 + [replace(BLIND, map_agreement=0.9)] * 20) == []
+    assert run([GOOD] * 5 + [replace(BLIND, map_tested=20)] * 20) == []
 
 
 def test_steps_without_localization_neither_count_nor_reset() -> None:

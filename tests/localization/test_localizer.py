@@ -194,6 +194,8 @@ def test_too_few_beams_return_the_prediction(lirmm_laser: Laser, n_valid: int) -
     res = correct(true, scan, extract_curves(scan), view)
     assert res.pose == true
     assert res.quality.status is LocalizationStatus.NO_SCAN and res.quality.nothing_to_match
+    # the map mapped from here is in view, and the beams go through it: the detector's evidence
+    assert res.quality.map_tested >= 40 and res.quality.map_agreement < 0.05
 
 
 def test_no_map_curve_in_view_is_nothing_to_match(lirmm: object, lirmm_laser: Laser) -> None:

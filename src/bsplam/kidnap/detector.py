@@ -40,8 +40,11 @@ Beyond the paper, so that full runs without a kidnap never trip it:
 - a correction that moves the position more than `JUMP_M` in one step from tracking and does not
   land on a tracking fit is the first non-associating scan of a run (the localization grabbing
   the nearest look-alike walls of the old place).
-Never declared in open space (a scan without curves) or with nothing to match against (an empty map,
-no map curve in view): the localization quality says so (`nothing_to_match`).
+- a scan without curves (open space, or too few returns to fit) does not associate when its beams
+  go through most of the map in view at the prediction (`refutes_unseen`): a robot carried into
+  open space sees none of the walls its map puts within the laser's reach.
+Never declared otherwise in open space, or with nothing to match against (an empty map, no map
+curve in view): the localization quality says so (`nothing_to_match`).
 """
 
 from __future__ import annotations
@@ -105,8 +108,11 @@ class QualityLike(Protocol):
 
 
 def does_not_associate(q: QualityLike) -> bool:
-    """True when the scan had curves and something to match against, yet nothing associated."""
-    if q.nothing_to_match or q.n_observed_curves == 0:
+    """True when the scan had curves and something to match against, yet nothing associated;
+    or when it had no curve and its beams went through the map in view (`refutes_unseen`)."""
+    if q.n_observed_curves == 0:
+        return refutes_unseen(q)
+    if q.nothing_to_match:
         return False
     limit = UNMATCHED_MAX_INLIERS if q.n_observed_curves > 1 else SINGLE_CURVE_MAX_INLIERS
     if q.n_matched_curves == 0 and q.inlier_share < limit:
@@ -118,6 +124,13 @@ def does_not_associate(q: QualityLike) -> bool:
     rejected = not q.corrected and q.inlier_share < REJECTED_MAX_INLIERS
     return rejected and not q.map_agreement >= AGREEING_VIEW  # a rejection in an agreeing view:
     # the fit failed, not the place (twin-wings seed 2: 0.49 of the points, 0.96-0.98 agreement)
+
+
+def refutes_unseen(q: QualityLike) -> bool:
+    """True when a scan without curves (open space, or too few returns) has its beams go through
+    most of a map in view that it should have seen: curves kidnapped at step 3378 into open space
+    saw no curve for 30 scans while 93-108 map samples in view were tested, none confirmed."""
+    return q.map_tested >= CONTRADICTED_MIN_TESTED and q.map_agreement < REFUTED_VIEW
 
 
 def view_contradicted(q: QualityLike) -> bool:

@@ -389,9 +389,18 @@ def correct(
             predicted, predicted, FitQuality(LocalizationStatus.NO_MAP, n_valid, len(observed))
         )
     if n_valid < MIN_VALID_BEAMS:
-        return LocalizationResult(
-            predicted, predicted, FitQuality(LocalizationStatus.NO_SCAN, n_valid, len(observed))
+        # nothing to fit, but the beams still test the map in view (for a short-range laser a
+        # beam without return is free to range_max): a kidnap into open space shows here
+        seen = map_agreement(scan, predicted, view.coarse)
+        quality = FitQuality(
+            LocalizationStatus.NO_SCAN,
+            n_valid,
+            len(observed),
+            map_in_view=seen.in_view,
+            map_tested=seen.tested,
+            map_agreement=seen.share,
         )
+        return LocalizationResult(predicted, predicted, quality)
     start, matched, anchors = graph_correction(
         predicted,
         observed,
