@@ -29,10 +29,14 @@ OLD_TREE = tree_through(  # old SRT nodes along the west wing corridor and insid
 def _new_map(T: Pose) -> list:
     """The walls around room R2 and the corridor beside it, as a new map whose frame T maps to
     the world: the part of the old map the robot re-explores after the kidnap."""
-    near = [
+    return [c.transformed(T.inverse()) for c in _near()]
+
+
+def _near() -> list:
+    """The true walls around room R2 and the corridor beside it (world frame)."""
+    return [
         c for c in CURVES if np.all(np.abs(c.sample(0.5) - [11.0, 4.0]) <= [3.2, 4.2], axis=1).any()
     ]
-    return [c.transformed(T.inverse()) for c in near]
 
 
 def _err(a: Pose, b: Pose) -> tuple[float, float]:
@@ -53,6 +57,19 @@ def test_a_right_transform_is_refined_and_confirmed(offset) -> None:
     assert dxy <= 0.01 and dth <= 0.005
     assert fit.overlap_m >= 10.0 and fit.contradiction_m <= 0.5
     assert fit.mean_distance_m <= 0.01
+
+
+def test_a_right_transform_between_drifted_maps_is_confirmed() -> None:
+    # the new map's east part displaced by (0.12, 0.12) m, as two online maps drift apart: no
+    # rigid transform fits both parts, and the displaced walls are no contradiction (counted as
+    # one they gave 3.6 m of it, agreement 0.93 < 0.95)
+    T = Pose(-6.0, 3.0, 0.9)
+    drift = Pose(0.12, 0.12, 0.0)
+    new = [c.transformed(drift) if c.sample(0.5).mean(axis=0)[0] > 13.0 else c for c in _near()]
+    fit = final_check([c.transformed(T.inverse()) for c in new], OLD_VIEW, T, OLD_TREE)
+    assert fit.confirmed and fit.contradiction_m <= 0.5
+    dxy, dth = _err(fit.transform, T)
+    assert dxy <= 0.1 and dth <= 0.02
 
 
 def test_a_look_alike_shift_along_the_corridor_is_contradicted() -> None:

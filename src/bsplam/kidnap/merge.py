@@ -10,8 +10,9 @@ new map's curves, sampled and moved by the landmark transform, are refined point
 the old curves (the localization's Gauss-Newton, `localization.refine`), then scored: how much of
 them lies on old curves, and — beyond the paper, for look-alike places — how much contradicts
 what a laser saw: a new wall where the old robot's laser saw free space, or an old wall where the
-new robot's laser did. Only a transform with enough overlap and almost no contradiction is
-confirmed.
+new robot's laser did, away from the other map's walls (a wall within `DISPLACED_M` of one is
+that wall, displaced by drift). Only a transform with enough overlap and almost no contradiction
+is confirmed.
 """
 
 from __future__ import annotations
@@ -41,6 +42,11 @@ FIT_TOL_M = 0.05  # [m] a sample this close to an old curve lies on it (map erro
 NEAR_GATE_M = 0.5  # [m] distances are looked up this far; beyond, a sample is off the old curves
 CONTRADICTION_MARGIN_M = 0.15  # [m] a sample off the old curves contradicts them when the old
 # laser saw free space this far beyond it (3× the fit tolerance: never the old wall's own noise)
+DISPLACED_M = 0.2  # [m] a new sample off the old curves but this close to one is the same wall
+# displaced by the two maps' drift, not a contradiction: online maps drift 0.1-0.2 m over tens of
+# metres, and a rigid transform cannot undo that (curves seed 0, kidnapped at step 3378: the right
+# transform's contradicting samples lay 0.06-0.18 m from an old wall for 75 % of them, its
+# agreement fell from 0.94 to 0.77 as the new map grew, and it was never merged)
 MIN_OVERLAP_M = 2.0  # [m] of new curve lying on old curves: less is too little wall to trust
 MIN_AGREEMENT = 0.95  # overlap / (overlap + contradiction): a right merge contradicts ~nothing
 MAX_REFINE_SHIFT_M = 0.3  # [m] the curve refinement may move the landmark transform this much
@@ -54,7 +60,8 @@ class FinalFit:
 
     `transform`: refined by the point-to-curve fit (the candidate's when the fit failed);
     `mean_distance_m`: mean distance of the samples lying on old curves; `overlap_m` /
-    `contradiction_m`: length [m] of new curve on old curves / where the old laser saw free space;
+    `contradiction_m`: length [m] of new curve on old curves / where the old laser saw free space
+    (and the new laser saw through old curves), more than `DISPLACED_M` from the other map's curves;
     `agreement`: overlap / (overlap + contradiction); `refined`: the point-to-curve fit
     converged within MAX_REFINE_SHIFT_M / MAX_REFINE_TURN_RAD of the candidate.
     """
@@ -132,7 +139,7 @@ def final_check(
     d = old.distance(W)
     on = d <= FIT_TOL_M
     overlap = float(np.count_nonzero(on)) * SAMPLE_SPACING_M
-    contradiction = _seen_through(W[~on], old_tree) * SAMPLE_SPACING_M
+    contradiction = _seen_through(W[d > DISPLACED_M], old_tree) * SAMPLE_SPACING_M
     if new_tree is not None and len(new_tree):
         contradiction += _old_walls_seen_through(P, old, T, new_tree)
     agreement = overlap / max(overlap + contradiction, 1e-12)
@@ -159,7 +166,7 @@ def _old_walls_seen_through(new_pts: np.ndarray, old: CurveView, T: Pose, new_tr
     if len(old_pts) == 0:
         return 0.0
     d = cKDTree(new_pts).query(old_pts, distance_upper_bound=NEAR_GATE_M)[0]
-    off = d > FIT_TOL_M + 0.5 * SAMPLE_SPACING_M  # new samples are 5 cm apart
+    off = d > DISPLACED_M + 0.5 * SAMPLE_SPACING_M  # new samples are 5 cm apart
     return _seen_through(old_pts[off], new_tree) * VIEW_SPACING_M
 
 
