@@ -118,6 +118,23 @@ def test_path_goes_up_to_the_common_ancestor_then_down():
     assert tree.path(3, 3) == []
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_path_lengths_sum_the_edges_of_the_path(seed):
+    rng = np.random.default_rng(seed)
+    tree = Tree()
+    for i in range(12):
+        parent = None if i == 0 else int(rng.integers(i))
+        tree.add(Pose(*rng.uniform(-5, 5, 2), 0.0), _room_lsr(), parent)
+    xy = tree.positions
+    for a in range(len(tree)):
+        along = tree.path_lengths(a)
+        for b in range(len(tree)):
+            hops = [a, *tree.path(a, b)]
+            assert along[b] == pytest.approx(
+                sum(np.hypot(*(xy[j] - xy[i])) for i, j in zip(hops, hops[1:]))
+            )
+
+
 def test_merged_links_the_new_tree_where_the_maps_overlap_not_at_its_root():
     old = _chain([Pose(0, 0, 0), Pose(2, 0, 0)])
     T = Pose(-1.0, 2.0, 0.3)

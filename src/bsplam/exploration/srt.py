@@ -479,6 +479,7 @@ class SRTExplorer:
         self._route: list[int] = []  # nodes still to pass on the way to a RETURN move's goal
         self._resume: set[int] = set()  # nodes of an adopted or re-rooted tree to go back to
         self._returned: set[int] = set()  # nodes already gone back to (once each)
+        self._old_nodes = 0  # ids below this were in the tree when it was adopted or re-rooted
         self._guarded = NO_OBSTACLES  # this step's returns the laser guard weighs (robot frame)
 
     # ------------------------------------------------------------------ public
@@ -501,6 +502,7 @@ class SRTExplorer:
         self._route = []
         self._resume = set()
         self._returned = set()
+        self._old_nodes = 0
 
     def adopt(self, tree: Tree, node_id: int, pose: Pose) -> None:
         """Continue on `tree` (e.g. a merged one) from node `node_id`: the robot first drives
@@ -509,15 +511,16 @@ class SRTExplorer:
         The paper: "the exploration will continue in the leaf nodes of the new structure". A
         merged tree holds two depth-first searches cut short, the one the kidnap interrupted and
         the one the merge ended, so it has open nodes off the branch back to the root. Each node
-        of `tree` is therefore gone back to once, nearest first, when the robot is back at the
-        root with nothing left to do there (`_plan`), if it still has a frontier (or a fallback
-        goal); the exploration ends when none has."""
+        of `tree` is therefore gone back to once, nearest first, if it still has a frontier (or a
+        fallback goal), whenever the robot is at one of its nodes with nothing left to do there
+        (`_plan`); the exploration ends back at the root when none has."""
         self.tree = tree
         self.current = node_id
         self._finished = None
         self._look = None
         self._resume = set(range(len(tree))) - {node_id}
         self._returned = set()
+        self._old_nodes = len(tree)
         self._route = []
         self._start_move(MoveKind.RETURN, node_id, node_id, pose)
 
@@ -655,9 +658,10 @@ class SRTExplorer:
         assert anchor is not None
         self.tree = self.tree.rerooted(anchor)
         self._route = []
-        # the branch back to the old root may still have open nodes: each is gone back to once
-        # from the new root, as after a merge (a route through the blocked edge may now pass)
+        # the branch back to the old root may still have open nodes: each is gone back to once,
+        # as after a merge (a route through the blocked edge may now pass)
         self._resume = set(range(len(self.tree))) - {anchor} - self._returned
+        self._old_nodes = len(self.tree)
         return _with(self._begin_node(pose, scan, anchor), parent_unreachable=True)
 
     def _plan(self, pose: Pose) -> Decision:
@@ -680,11 +684,17 @@ class SRTExplorer:
         if fallback is not None:
             return self._start_move(MoveKind.EXPLORE, None, c, pose, *fallback)
         target = self._backtrack_target(c, pose)
-        if target is None:
-            resume = self._next_resume(pose)
+        # at a node of an adopted or re-rooted tree, the nearest node of it with something left
+        # to do comes before the rest of the way back: its ancestors are such nodes too, each
+        # looked at once (going back to the root first crossed the map for each of them: a lirmm
+        # run kidnapped at step 5867 ran out of its 30 000 steps); the nodes made since, like
+        # any SRT's, are backtracked through
+        if target is None or c < self._old_nodes:
+            resume = self._next_resume(c)
             if resume is not None:
                 self._route = self.tree.path(c, resume)
                 return self._next_leg(pose)
+        if target is None:
             self._move = None
             self._finished = Decision(0.0, 0.0, done=True)
             return self._finished
@@ -703,13 +713,14 @@ class SRTExplorer:
                 if self.tree.nearest(q)[1] >= p.min_node_distance:
                     yield q, aim
 
-    def _next_resume(self, pose: Pose) -> int | None:
-        """The nearest node of an adopted or re-rooted tree, not gone back to yet, with something
-        left to do (each is looked at once, and none is the node planned at); None when none is."""
+    def _next_resume(self, c: int) -> int | None:
+        """The node of an adopted or re-rooted tree nearest to node `c` along the tree (the way
+        the robot goes there), not gone back to yet, with something left to do (each is looked
+        at once, and none is `c`, the node planned at); None when none is."""
+        along = self.tree.path_lengths(c)
         while self._resume:
             ids = np.array(sorted(self._resume))
-            d = np.hypot(*(self.tree.positions[ids] - (pose.x, pose.y)).T)
-            n = int(ids[int(np.argmin(d))])
+            n = int(ids[int(np.argmin(along[ids]))])
             self._resume.discard(n)
             self._returned.add(n)
             if not self._idle(n):

@@ -86,6 +86,23 @@ class Tree:
         j = down.index(up[i])
         return up[1 : i + 1] + down[:j][::-1]
 
+    def path_lengths(self, a: int) -> np.ndarray:
+        """(N,) length [m] of the tree path from node `a` to each node, along the edges."""
+        out = np.full(len(self), np.inf)
+        out[a] = 0.0
+        todo = [a]
+        while todo:
+            n = todo.pop()
+            near = [
+                *self._children[n],
+                *([] if self._nodes[n].parent is None else [self._nodes[n].parent]),
+            ]
+            for m in near:
+                if not np.isfinite(out[m]):
+                    out[m] = out[n] + float(np.hypot(*(self._xy[m] - self._xy[n])))
+                    todo.append(m)
+        return out
+
     def edges(self) -> np.ndarray:
         """(E, 4) map-frame segments parent → child (for drawing)."""
         e = [(*self._xy[n.parent], *self._xy[n.id]) for n in self._nodes if n.parent is not None]
