@@ -43,10 +43,11 @@ NEAR_GATE_M = 0.5  # [m] distances are looked up this far; beyond, a sample is o
 CONTRADICTION_MARGIN_M = 0.15  # [m] a sample off the old curves contradicts them when the old
 # laser saw free space this far beyond it (3× the fit tolerance: never the old wall's own noise)
 DISPLACED_M = 0.2  # [m] a new sample off the old curves but this close to one is the same wall
-# displaced by the two maps' drift, not a contradiction: online maps drift 0.1-0.2 m over tens of
-# metres, and a rigid transform cannot undo that (curves seed 0, kidnapped at step 3378: the right
-# transform's contradicting samples lay 0.06-0.18 m from an old wall for 75 % of them, its
-# agreement fell from 0.94 to 0.77 as the new map grew, and it was never merged)
+# displaced by the two maps' drift, not a contradiction: an online map is tenths of a metre off
+# in places (curves seed 0: map error 0.226 m), and no rigid transform undoes that (curves seed 0
+# kidnapped at step 3378: the right transform's agreement fell from 0.94 to 0.77 as the new map
+# grew, three quarters of its contradicting samples within 0.18 m of an old wall, and it was
+# never merged)
 MIN_OVERLAP_M = 2.0  # [m] of new curve lying on old curves: less is too little wall to trust
 MIN_AGREEMENT = 0.95  # overlap / (overlap + contradiction): a right merge contradicts ~nothing
 MAX_REFINE_SHIFT_M = 0.3  # [m] the curve refinement may move the landmark transform this much
