@@ -93,11 +93,8 @@ class Tree:
         todo = [a]
         while todo:
             n = todo.pop()
-            near = [
-                *self._children[n],
-                *([] if self._nodes[n].parent is None else [self._nodes[n].parent]),
-            ]
-            for m in near:
+            parent = self._nodes[n].parent
+            for m in (*self._children[n], *(() if parent is None else (parent,))):
                 if not np.isfinite(out[m]):
                     out[m] = out[n] + float(np.hypot(*(self._xy[m] - self._xy[n])))
                     todo.append(m)

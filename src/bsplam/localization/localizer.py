@@ -40,7 +40,7 @@ from bsplam.localization.refine import (
     project_onto_observable,
     refine,
 )
-from bsplam.localization.visibility import map_agreement
+from bsplam.localization.visibility import MapAgreement, map_agreement
 from bsplam.mapping.association import AssociationParams, Match
 from bsplam.mapping.curvemap import CurveMap
 from bsplam.scan import Scan
@@ -360,10 +360,13 @@ def _quality(
         eigenvalues=lam,
         observable_dims=int(np.count_nonzero(obs)),
         degenerate_direction=None if obs[0] else V[:, 0].copy(),
-        map_in_view=agreement.in_view,
-        map_tested=agreement.tested,
-        map_agreement=agreement.share,
+        **_view_fields(agreement),
     )
+
+
+def _view_fields(a: MapAgreement) -> dict:
+    """FitQuality's map-in-view fields from the beams' test of the map."""
+    return {"map_in_view": a.in_view, "map_tested": a.tested, "map_agreement": a.share}
 
 
 def correct(
@@ -393,12 +396,7 @@ def correct(
         # beam without return is free to range_max): a kidnap into open space shows here
         seen = map_agreement(scan, predicted, view.coarse)
         quality = FitQuality(
-            LocalizationStatus.NO_SCAN,
-            n_valid,
-            len(observed),
-            map_in_view=seen.in_view,
-            map_tested=seen.tested,
-            map_agreement=seen.share,
+            LocalizationStatus.NO_SCAN, n_valid, len(observed), **_view_fields(seen)
         )
         return LocalizationResult(predicted, predicted, quality)
     start, matched, anchors = graph_correction(
@@ -443,13 +441,7 @@ def correct(
     )
     if attempt is None:
         attempt = FitQuality(status, n_valid, len(observed), matched)
-    quality = replace(
-        attempt,
-        status=status,
-        map_in_view=seen.in_view,
-        map_tested=seen.tested,
-        map_agreement=seen.share,
-    )
+    quality = replace(attempt, status=status, **_view_fields(seen))
     return LocalizationResult(predicted, predicted, quality)
 
 
