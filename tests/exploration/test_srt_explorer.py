@@ -151,3 +151,44 @@ def test_the_root_is_built_from_two_views_half_a_turn_apart():
     root = d.new_node
     assert root.parent is None and np.all(root.lsr.seen)  # 240° + 240° half a turn apart
     assert root.pose == Pose(0.0, 0.0, 0.0)  # where the robot started, in the map frame
+
+
+def test_at_an_adopted_node_with_nothing_left_the_nearest_open_node_comes_first():
+    """A tree adopted mid-exploration (a merge) has open nodes off the branch back to its root.
+    At one of its nodes with nothing left to do, the robot heads for the open node nearest along
+    the tree before anything else. Fails on the rule this replaced (backtrack to the parent, look
+    at the open nodes only back at the root: a lirmm run crossed the map for each of them)."""
+    world = three_rooms()
+    sim = Sim(world, 0)
+    ex = SRTExplorer(world.robot, P, np.random.default_rng(0))
+    while len(ex.tree) < 12:
+        d = ex.step(sim.pose, sim.scan(), sim.bumped)
+        assert not (d.done or d.stuck)
+        sim.apply(d)
+    tree = ex.tree
+    idle = [ex._idle(n) for n in range(len(tree))]
+    assert not all(idle)  # the exploration was cut short: open nodes remain
+    cases = []
+    for c in range(1, len(tree)):
+        if not idle[c]:
+            continue
+        along = tree.path_lengths(c)
+        nearest = min((n for n in range(len(tree)) if not idle[n]), key=lambda n: along[n])
+        if nearest != tree.node(c).parent:  # where the old rule went first
+            cases.append((c, nearest))
+    assert cases
+    c, nearest = cases[0]
+    node = tree.node(c).pose
+    sim.robot.teleport(world.start.compose(node))
+    fresh = SRTExplorer(world.robot, P, np.random.default_rng(1))
+    fresh.adopt(tree, c, sim.pose)
+    d = fresh.step(sim.pose, sim.scan())  # at c, or a few steps from it: it arrives...
+    for _ in range(50):
+        if d.target != pytest.approx((node.x, node.y)):
+            break
+        sim.apply(d)
+        d = fresh.step(sim.pose, sim.scan(), sim.bumped)
+    # ...and its next goal is a node on the way to the nearest open one, not a backtrack
+    way = [tree.node(n).pose for n in tree.path(c, nearest)]  # c excluded
+    assert not d.backtracking
+    assert any(d.target == pytest.approx((p.x, p.y)) for p in way)
