@@ -166,3 +166,31 @@ def test_carried_poses_keep_their_place_relative_to_the_nearest_keyframe() -> No
     assert np.allclose(out[0], [1.0, 1.0, 0.2])  # the first keyframe did not move
     expect = Pose(*corrected[1]).compose(kfs[1].pose.between(near_second))
     assert np.allclose(out[1], expect)
+
+
+def test_loop_edges_reach_every_earlier_visit_of_a_place() -> None:
+    """A square circuit driven three times, each lap's online poses off to the side by its own
+    drift (0.6 m, 0.1 m, 0): every keyframe of the last lap is paired with one of each earlier lap,
+    not only with the nearest lap's keyframes. Fails on the nearest-few rule (lap 1 never
+    paired: its drift would stay in the map)."""
+    from bsplam.backend.loop_closure import _loop_candidates
+
+    side, step = 8.0, 0.5
+    lap = []
+    for k in range(4):  # counter-clockwise round the square, facing the way driven
+        theta = k * np.pi / 2
+        c, s = np.cos(theta), np.sin(theta)
+        x0, y0 = [(0, 0), (side, 0), (side, side), (0, side)][k]
+        lap += [(x0 + c * d, y0 + s * d, theta) for d in np.arange(0.0, side, step)]
+    lap = np.array(lap)
+    inward = np.column_stack([-np.sin(lap[:, 2]), np.cos(lap[:, 2])])
+    laps = [lap + np.column_stack([off * inward, np.zeros(len(lap))]) for off in (0.6, 0.1, 0.0)]
+    poses = np.concatenate(laps)
+    n = len(lap)
+    pairs = _loop_candidates(poses)
+    paired = {
+        j: {i // n for i, jj in pairs if jj == j and j - i >= 20} for j in range(2 * n, 3 * n)
+    }
+    straight = [j for j in paired if 2.0 <= (j - 2 * n) % (side / step) * step <= side - 2.0]
+    assert straight
+    assert all(paired[j] >= {0, 1} for j in straight)

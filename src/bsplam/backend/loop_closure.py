@@ -13,8 +13,15 @@ are registered against each other and the drift is spread over a pose graph (`po
   corridor the registrations do not see the motion and the odometry alone sets the corridor's
   length, so a wheel that reads 1 % long moves a whole wing 1 % of the corridor away;
 - loop edges: each keyframe against earlier keyframes within LOOP_RADIUS_M of its online pose and
-  facing within LOOP_MAX_TURN_RAD of it, the nearest LOOP_OLD of those at least LOOP_MIN_GAP
-  keyframes back and the nearest LOOP_RECENT of the others; robust (Cauchy) in the optimisation.
+  facing within LOOP_MAX_TURN_RAD of it: of those at least LOOP_MIN_GAP keyframes back, the
+  nearest of each earlier visit (a run of candidates without a gap of more than VISIT_GAP
+  keyframes), the nearest LOOP_OLD visits; of the others the nearest LOOP_RECENT; robust
+  (Cauchy) in the optimisation; a loop pair only when both ways hold and agree
+  (LOOP_AGREEMENT). One edge per visit, not the nearest few keyframes, which mostly
+  came from one visit: each visit's drift is its own, and only edges to all of them tie the
+  visits together (curves seed 0: keyframe RMSE 0.169 m with the nearest 3 within 2.5 m, 0.035 m
+  with one per visit within 4 m, both ways; lirmm seed 0: 0.134 and 0.097 m; office seed 1:
+  0.035 and 0.026 m).
 
 A registration of keyframe j on keyframe i: j's laser points against the B-spline curves fitted
 to i's own scan (the localizer's `refine`, from the online relative pose), kept when at least
@@ -51,12 +58,20 @@ from bsplam.localization.refine import point_normals, refine
 from bsplam.mapping.curvemap import CurveMap
 from bsplam.scan import Scan
 
-LOOP_RADIUS_M = 2.5  # [m] loop candidates within this of the keyframe (online poses): the drift
-# of an unclosed loop stays well below it, and a 4 m-range scan still overlaps a scan 2.5 m away
+LOOP_RADIUS_M = 4.0  # [m] loop candidates within this of the keyframe (online poses): the laser's
+# range, so the two views can share walls (a registration that does not hold adds no edge); at
+# 2.5 m fewer views along a corridor from its other visits were paired (lirmm seed 0, one edge
+# per visit, before the both-ways rule: keyframe RMSE 0.126 m at 2.5 m, 0.086 m at 4 m)
 LOOP_MAX_TURN_RAD = 2.0  # [rad] the 240° field of view shares little with a view turned further
 LOOP_MIN_GAP = 20  # [keyframes] a candidate this far back in the sequence closes a loop...
-LOOP_OLD = 3  # ...and the nearest this many of those are registered
+VISIT_GAP = 3  # [keyframes] ...candidates no further apart than this in the sequence are one visit
+LOOP_OLD = 6  # ...and the nearest keyframe of each of the nearest this many visits is registered
 LOOP_RECENT = 2  # the nearest this many of the closer-in-time ones (not the previous keyframe)
+LOOP_AGREEMENT = (0.05, 0.02)  # [m, rad] a loop pair is registered both ways, and both must hold
+# and agree within this: regular structure seen from two views metres apart offers a basin one
+# way only (office seed 1: desks 0.4 m off, one way holding with 50-60 % of the points, the other
+# way failing or landing at the truth; 12 such pairs bent the map to 0.34 m with one edge per
+# visit within 4 m, 0.026 m once both ways are required)
 REGISTRATION_MIN_INLIERS = 20  # [points] within the refinement's INLIER_DISTANCE of i's curves:
 # twice the refinement's minimum. Views of an open space hold 40-70 valid points (the curves
 # world's start, under the apse): at 60 their edges were lost and the heading the robot carried out
@@ -165,10 +180,27 @@ def _loop_candidates(poses: np.ndarray) -> list[tuple[int, int]]:
             if i < j - 1 and abs(wrap_angle(poses[j, 2] - poses[i, 2])) <= LOOP_MAX_TURN_RAD
         ]
         near.sort(key=lambda i: np.hypot(*(poses[j, :2] - poses[i, :2])))
-        old = [i for i in near if j - i >= LOOP_MIN_GAP][:LOOP_OLD]
+        old = _one_per_visit([i for i in near if j - i >= LOOP_MIN_GAP])[:LOOP_OLD]
         recent = [i for i in near if j - i < LOOP_MIN_GAP][:LOOP_RECENT]
         pairs += [(i, j) for i in old + recent]
     return pairs
+
+
+def _one_per_visit(nearest_first: list[int]) -> list[int]:
+    """Of keyframe indices sorted nearest first, the first (nearest) of each visit: the indices
+    split where the sequence jumps by more than VISIT_GAP; nearest first."""
+    if not nearest_first:
+        return []
+    order = np.sort(nearest_first)
+    visit = np.cumsum(np.diff(order, prepend=order[0]) > VISIT_GAP)
+    of = dict(zip(order.tolist(), visit.tolist(), strict=True))
+    seen: set[int] = set()
+    out = []
+    for i in nearest_first:
+        if of[i] not in seen:
+            seen.add(of[i])
+            out.append(i)
+    return out
 
 
 def odometry_scale(odometry: Sequence[Edge], sequential: Sequence[Edge]) -> float:
@@ -232,7 +264,7 @@ def keyframe_graph(keyframes: Sequence[Keyframe]) -> KeyframeGraph:
     def index(i: int) -> CurveIndex:
         return CurveIndex(keyframes[i].curves)
 
-    def registration_edges(i: int, j: int) -> list[Edge]:
+    def registration_edges(i: int, j: int, both_ways: bool = False) -> list[Edge]:
         d = abs(travel[j] - travel[i])
         b_m, per_m, b_rad, per_rad = DRIFT_ALLOWANCE
         limit = (
@@ -247,6 +279,15 @@ def keyframe_graph(keyframes: Sequence[Keyframe]) -> KeyframeGraph:
             got = register(points[b], normals[b], index(a), guess, limit)
             if got is not None:
                 out.append(Edge(a, b, got[0], 0.5 * got[1], robust=True))
+        if both_ways:  # a loop pair: both ways must hold, and agree
+            if len(out) < 2:
+                return []
+            there_and_back = out[0].z.compose(out[1].z)
+            if (
+                math.hypot(there_and_back.x, there_and_back.y) > LOOP_AGREEMENT[0]
+                or abs(there_and_back.theta) > LOOP_AGREEMENT[1]
+            ):
+                return []
         return out
 
     odometry: list[Edge] = []
@@ -257,7 +298,7 @@ def keyframe_graph(keyframes: Sequence[Keyframe]) -> KeyframeGraph:
             continue
         odometry.append(odometry_edge(i, i + 1, a.odom, b.odom))
         sequential += registration_edges(i, i + 1)
-    loops = [e for i, j in _loop_candidates(X0) for e in registration_edges(i, j)]
+    loops = [e for i, j in _loop_candidates(X0) for e in registration_edges(i, j, both_ways=True)]
     scale = odometry_scale(odometry, sequential)
     odometry = [
         odometry_edge(e.i, e.j, keyframes[e.i].odom, keyframes[e.j].odom, scale) for e in odometry
