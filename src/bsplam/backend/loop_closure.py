@@ -273,15 +273,15 @@ def keyframe_graph(keyframes: Sequence[Keyframe]) -> KeyframeGraph:
         )
         out = []
         for a, b in ((i, j), (j, i)):  # each way: b's points on the curves fitted to a's scan
-            if not keyframes[a].curves:
-                continue
-            guess = keyframes[a].pose.between(keyframes[b].pose)
-            got = register(points[b], normals[b], index(a), guess, limit)
+            got = None
+            if keyframes[a].curves:
+                guess = keyframes[a].pose.between(keyframes[b].pose)
+                got = register(points[b], normals[b], index(a), guess, limit)
             if got is not None:
                 out.append(Edge(a, b, got[0], 0.5 * got[1], robust=True))
-        if both_ways:  # a loop pair: both ways must hold, and agree
-            if len(out) < 2:
+            elif both_ways:  # a loop pair needs both ways: the other is not tried
                 return []
+        if both_ways:  # ...and they must agree
             there_and_back = out[0].z.compose(out[1].z)
             if (
                 math.hypot(there_and_back.x, there_and_back.y) > LOOP_AGREEMENT[0]
