@@ -211,7 +211,7 @@ def run(
         bool,
         typer.Option(
             "--no-loop-closure",
-            help="Skip the keyframe pose graph at the end: outputs are the online estimate.",
+            help="No keyframe pose graph, at the end or during the run: the online estimate.",
         ),
     ] = False,
 ) -> None:

@@ -1,6 +1,7 @@
 """The SRT loop driven step by step in simulated worlds, the true pose as the estimate (ground
 truth: the world's free space, the bumper, the true trajectory)."""
 
+import copy
 import math
 
 import numpy as np
@@ -126,6 +127,31 @@ def test_reset_starts_a_new_root_and_adopt_continues_on_a_given_tree():
     root = old.node(0).pose
     assert d.target == pytest.approx((root.x, root.y))
     assert d.backtracking is False and d.new_node is None
+
+
+def test_carried_by_a_rigid_motion_the_exploration_goes_on_unchanged():
+    """`carry` (a loop closure moved the map): the tree, the move under way and the robot moved
+    by one rigid motion change no decision of the next steps, a backtrack and what follows, and
+    every target moves with them. Fails if the goal or the segment followed stays behind."""
+    sim, ex, d = _until_backtracking(_dead_end())
+    twin = copy.deepcopy(ex)
+    T = Pose(0.7, -0.4, 0.5)
+    tree = twin.tree
+    twin.carry(
+        tree.moved([T.compose(n.pose) for n in tree.nodes], T.transform_points(tree.abandoned)),
+        T.compose,
+    )
+    checked = 0
+    for _ in range(150):
+        sim.apply(d)
+        scan = sim.scan()
+        d = ex.step(sim.pose, scan, sim.bumped)
+        e = twin.step(T.compose(sim.pose), scan, sim.bumped)
+        assert (e.v, e.w) == pytest.approx((d.v, d.w), abs=1e-9)
+        if d.target is not None:
+            assert e.target == pytest.approx(T.transform_points(np.array([d.target]))[0])
+            checked += 1
+    assert checked > 50
 
 
 def test_a_laser_with_no_return_anywhere_still_ends():

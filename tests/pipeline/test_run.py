@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+import functools
 import json
 import math
 import subprocess
@@ -161,7 +163,10 @@ def test_the_map_kept_aside_has_no_scan_taken_after_the_kidnap(tmp_path: Path) -
             seen[step] = self.curve_map.curves
             super()._watch_kidnap(step, quality, parent_unreachable)
 
-    run = EveryStep(world, RunOptions(seed=2, kidnaps=(Kidnap(400, to),), max_steps=404))
+    # without the loop closure the map kept aside is the online map itself, comparable step by
+    # step (closed, it is rebuilt from the same keyframes: the last assertion holds either way)
+    options = RunOptions(seed=2, kidnaps=(Kidnap(400, to),), max_steps=404, loop_closure=False)
+    run = EveryStep(world, options)
     run.run()
     (k,) = run.kidnaps
     assert k.detected_step is not None and k.detected_step > 400  # steps passed meanwhile
@@ -238,3 +243,106 @@ def test_loop_closure_reports_the_online_estimate_it_corrected(full_run) -> None
     assert online["map_error_m"] == m["online_map_error_m"]
     assert online["steps"] == m["steps"]
     assert m["map_error_m"] <= m["online_map_error_m"] + 0.005
+
+
+@functools.cache
+def _run_of_700_steps():  # noqa: ANN202
+    """The test world's first 700 steps, loop closure off, and their true poses."""
+    from bsplam.pipeline.run import RunOptions, SplamRun
+
+    run = SplamRun(load_world(str(WORLD)), RunOptions(seed=2, max_steps=700, loop_closure=False))
+    return run, run.run().gt
+
+
+def _bent_run():
+    """A 700-step run of the test world whose keyframes, estimates, map and tree are then bent
+    (a frame that turned 0.3 mrad and slid 0.2 mm more each step, as a map drifting between loop
+    closings), with the truth and the bent errors: (run, truth, map error, keyframe RMSE,
+    estimate RMSE, rmse(steps, poses))."""
+    from bsplam.backend.loop_closure import Keyframe, rebuild_map
+    from bsplam.metrics import map_error
+    from bsplam.pipeline.run import RunOptions
+
+    run, truth = copy.deepcopy(_run_of_700_steps())
+    run.options = RunOptions(seed=2, loop_closure=True)
+
+    def bend(step: int) -> Pose:
+        return Pose(2e-4 * step, -1e-4 * step, 3e-4 * step)
+
+    tree = run.explorer.tree  # each node bent as the keyframe nearest it
+    kf_xy = np.array([[p.x, p.y] for _, _, p, _ in run.keyframes])
+    kf_of = [int(np.argmin(np.hypot(*(kf_xy - [n.pose.x, n.pose.y]).T))) for n in tree.nodes]
+    node_bend = [bend(run.keyframes[i][0]).compose(n.pose) for i, n in zip(kf_of, tree.nodes)]
+    run.explorer.tree = tree.moved(node_bend, tree.abandoned)
+    run.keyframes = [(k, f, bend(k).compose(p), s) for k, f, p, s in run.keyframes]
+    run.est_log[:] = [bend(t).compose(Pose(*e)).as_array() for t, e in enumerate(run.est_log)]
+    kfs = [Keyframe(k, p, Pose(*run.odom_log[k]), s, 0, run.keyframe_curves[k])
+           for k, _, p, s in run.keyframes]  # fmt: skip
+    run.curve_map = rebuild_map(kfs, np.array([k.pose.as_array() for k in kfs]))
+    run.localizer.pose = Pose(*run.est_log[-1])
+
+    def rmse(steps: list[int], poses: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(np.sum((poses[:, :2] - truth[steps, :2]) ** 2, axis=1))))
+
+    kf_steps = [k for k, *_ in run.keyframes]
+    bent_kf = rmse(kf_steps, np.array([p.as_array() for _, _, p, _ in run.keyframes]))
+    bent_est = rmse(list(range(len(run.est_log))), np.array(run.est_log))
+    bent_map = map_error(run.curve_map.curves, run.world.start, run.world)
+    assert bent_map > 0.05 and bent_kf > 0.1  # the bend is a real drift
+    return run, truth, bent_map, bent_kf, bent_est, rmse
+
+
+def _near_the_path(tree, truth: np.ndarray) -> float:  # noqa: ANN001
+    """The largest distance of a tree node to the true path [m]."""
+    return max(min(math.hypot(n.pose.x - t[0], n.pose.y - t[1]) for t in truth) for n in tree.nodes)
+
+
+def test_the_map_a_detection_puts_aside_is_loop_closed_first() -> None:
+    """A detected kidnap puts the map aside corrected by the keyframe pose graph: the new map is
+    matched against that map, and its drift would become the merged pose's error. After the
+    detection the bent map (`_bent_run`) kept aside lies on the true walls again, and the
+    keyframes, the estimates so far and the pose where the robot was lost were brought back with
+    it. Fails if the map is kept as it was."""
+    from bsplam.metrics import map_error
+
+    run, truth, bent_map, bent_kf, bent_est, rmse = _bent_run()
+    world, last = run.world, len(run.est_log) - 1
+    kf_steps = [k for k, *_ in run.keyframes]
+    run._start_new_map([])
+    assert run.old is not None
+    old, old_map, old_frame = run.old
+    assert old_frame == 0 and run.frame == 1 and run.curve_map is not old_map
+    assert map_error(old_map.curves, world.start, world) < 0.3 * bent_map
+    assert map_error(old.curves, world.start, world) < 0.3 * bent_map
+    kf_after = np.array([p.as_array() for k, f, p, _ in run.keyframes if f == 0])
+    assert rmse(kf_steps, kf_after) < 0.3 * bent_kf
+    assert rmse(list(range(last + 1)), np.array(run.est_log)) < 0.3 * bent_est
+    assert set(run.est_frames) == {0}
+    lost = old.lost_at
+    assert math.hypot(lost.x - truth[last, 0], lost.y - truth[last, 1]) < 0.05
+    assert _near_the_path(old.tree, truth) < 0.1  # each node back on the path really driven
+
+
+def test_a_node_that_cannot_be_reached_loop_closes_the_map_and_carries_the_robot() -> None:
+    """The SRT's parent unreachable (blocked, or a view on arrival that does not match the
+    node's) is most often a map that drifted between two visits: the map is loop-closed there and
+    the robot, the tree and the move under way are carried with it, in the same frame. On the
+    bent run (`_bent_run`) the pose, the map and the nodes are back near the truth. Fails if
+    the event leaves the map as it was."""
+    from bsplam.metrics import map_error
+
+    run, truth, bent_map, *_ = _bent_run()
+    last = len(run.est_log) - 1
+    bent_pose = run.localizer.pose
+    run._on_parent_unreachable()
+    assert run.frame == 0 and run.old is None and run.closures == [run.step]
+    assert map_error(run.curve_map.curves, run.world.start, run.world) < 0.3 * bent_map
+    pose = run.localizer.pose
+    err = math.hypot(pose.x - truth[last, 0], pose.y - truth[last, 1])
+    assert err < 0.05 < math.hypot(bent_pose.x - truth[last, 0], bent_pose.y - truth[last, 1])
+    tree = run.explorer.tree
+    assert _near_the_path(tree, truth) < 0.1
+    move = run.explorer._move
+    if move is not None and move.goal_node is not None:  # the goal node, where it is now
+        goal = tree.node(move.goal_node).pose
+        assert move.goal == pytest.approx((goal.x, goal.y))

@@ -44,7 +44,7 @@ root may still hold open nodes, so they too are gone back to, each once.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 from enum import Enum
 
@@ -523,6 +523,31 @@ class SRTExplorer:
         self._old_nodes = len(tree)
         self._route = []
         self._start_move(MoveKind.RETURN, node_id, node_id, pose)
+
+    def carry(self, tree: Tree, moved: Callable[[Pose], Pose]) -> None:
+        """Continue on `tree`, the same tree with its nodes moved (a loop closure bent the map),
+        with the goal of the move under way and a look turn's first pose moved by `moved` (the
+        robot's own correction): a goal node is now where `tree` has it."""
+        if len(tree) != len(self.tree):
+            raise ValueError("carry: the tree must have the same nodes")
+        self.tree = tree
+        move = self._move
+        if move is not None:
+            if move.goal_node is None:
+                goal = moved(Pose(*move.goal, 0.0))
+            else:
+                goal = tree.node(move.goal_node).pose
+            if move.kind is MoveKind.EXPLORE and move.from_node is not None:
+                start = tree.node(move.from_node).pose  # as `_start_move` has it
+            else:
+                start = moved(Pose(*move.follower.start, 0.0))
+            move.goal = (goal.x, goal.y)
+            move.follower = SegmentFollower(
+                (start.x, start.y), move.goal, self.U, self.dt, move.follower.reverse
+            )
+            move.best_cost = math.inf
+        if self._look is not None:
+            self._look.first = moved(self._look.first)
 
     def step(self, pose: Pose, scan: Scan, bumper: bool = False) -> Decision:
         """One 0.1 s step from the pose estimate (map frame), this step's scan and the bumper."""

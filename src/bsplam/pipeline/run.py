@@ -49,7 +49,8 @@ class RunOptions:
     max_steps: int = DEFAULT_MAX_STEPS
     explorer: str = "srt"
     record_scans: bool = False  # keep every step's (odometry pose, scan) for baselines
-    loop_closure: bool = True  # the keyframe pose graph at the end (`backend.loop_closure`)
+    loop_closure: bool = True  # the keyframe pose graph (`backend.loop_closure`) at the end, on
+    # the map a detected kidnap puts aside, and at an SRT node out of reach or whose view changed
 
 
 @dataclass
@@ -200,9 +201,12 @@ class SplamRun:
         self.coverage_curve: list[tuple[int, float]] = []
         self.recorded: list[tuple[Pose, Scan]] = []
         self.step = 0
-        self.est_frames: list[int] = []  # the frame of each step's estimate
+        self.est_log: list[np.ndarray] = []  # each step's estimate (x, y, θ) in its frame...
+        self.est_frames: list[int] = []  # ...this one
+        self.odom_log: list[np.ndarray] = []  # each step's dead-reckoning pose (start frame)
         self.est_transforms: dict[int, tuple[int, Pose]] = {}  # merged frame → (older frame, T)
         self.kidnap_figures: list[dict] = []
+        self.closures: list[int] = []  # steps at which a map was loop-closed during the run
         self._odom_prev = self.robot.odom_pose
         self._last_key: Pose | None = None
         self._correction: Pose | None = None  # this step's localization correction (detector)
@@ -273,7 +277,11 @@ class SplamRun:
         from bsplam.mapping.curvemap import CurveMap
 
         if self.old is None:  # kidnapped again before a recovery: the first old map is kept
-            old = OldMap(self.curve_map.curves, self.explorer.tree, lost_at=self.localizer.pose)
+            tree, lost_at = self.explorer.tree, self.localizer.pose
+            correction = self._close_current_map()
+            if correction is not None:
+                tree, lost_at = correction.tree(tree), correction.recent(lost_at)
+            old = OldMap(self.curve_map.curves, tree, lost_at=lost_at)
             if old.resolvable:
                 self.old = (old, self.curve_map, self.frame)
             else:  # nothing distinctive stored: the paper discards the old map
@@ -286,6 +294,83 @@ class SplamRun:
         self.localizer.pose = Pose.identity()
         self.explorer.reset()
         self._last_key = None
+
+    def _close_current_map(self) -> MapCorrection | None:
+        """Beyond the paper: the keyframe pose graph (`backend.loop_closure`) over the current
+        map's keyframes now, as the run's end does, when the map is about to be matched against
+        (a detected kidnap puts it aside) or has shown itself inconsistent
+        (`_on_parent_unreachable`). Online, a map drifts between loop closings (curves seed 0 at
+        step 3049: keyframe RMSE 0.40 m, 0.54 m off the truth where a kidnap later landed;
+        closed, 0.055 m), and a right match to a drifted map is a pose that far off. The
+        keyframes, this map's estimates so far and the curve map are replaced by the corrected
+        ones; the correction is returned for what the caller carries (tree, pose); None when off
+        or with fewer than 2 keyframes."""
+        from bsplam.backend.loop_closure import (
+            Keyframe,
+            close_loops,
+            corrected_trajectory,
+            rebuild_map,
+        )
+
+        if not self.options.loop_closure or self.options.odometry_only:
+            return None
+        mine = [i for i, kf in enumerate(self.keyframes) if kf[1] == self.frame]
+        if len(mine) < 2:
+            return None
+        in_frame = self._frames_in_frame(self.frame)
+        steps = [t for t, f in enumerate(self.est_frames) if f in in_frame]
+        epochs = np.searchsorted(
+            np.array(self.new_map_steps, dtype=int), np.arange(len(self.est_log)), "right"
+        )
+        kfs = []
+        for i in mine:
+            k, _, p, s = self.keyframes[i]
+            kfs.append(
+                Keyframe(k, p, Pose(*self.odom_log[k]), s, int(epochs[k]), self.keyframe_curves[k])
+            )
+        closed = close_loops(kfs)
+        est = np.array(
+            [in_frame[self.est_frames[t]].compose(Pose(*self.est_log[t])).as_array() for t in steps]
+        ).reshape(-1, 3)
+        est = corrected_trajectory(est, epochs[steps], kfs, closed.poses)
+        for t, e in zip(steps, est, strict=True):
+            self.est_log[t] = e
+            self.est_frames[t] = self.frame
+        for i, kf, p in zip(mine, kfs, closed.poses, strict=True):
+            self.keyframes[i] = (kf.step, self.frame, Pose(*p), kf.scan)
+        self.curve_map = rebuild_map(kfs, closed.poses)
+        self.closures.append(self.step)
+        return MapCorrection(kfs, closed.poses)
+
+    def _on_parent_unreachable(self) -> None:
+        """The explorer could not reach a node, or reached it and the scan there disagrees with
+        the node's stored view: a kidnap (the paper's second sign) or, far more often, a map that
+        drifted between the two visits (curves seed 0, kidnapped at step 3378 and merged: back at
+        an old node at step 4507 the estimate was 0.23 m off the merged map's old part, and a
+        divergence followed that ended in a false detection; loop-closed there, 0.021 m off, and
+        the run ended with ATE 0.014 m). The map is loop-closed and the robot, the tree and the
+        explorer's goal carried with it."""
+        correction = self._close_current_map()
+        if correction is None:
+            return
+        self.localizer.pose = correction.recent(self.localizer.pose)
+        if self._last_key is not None:
+            self._last_key = correction.recent(self._last_key)
+        self.explorer.carry(correction.tree(self.explorer.tree), correction.recent)
+
+    def _frames_in_frame(self, frame: int) -> dict[int, Pose]:
+        """Each frame merged (directly or not) into `frame`, with its pose in it; `frame` itself
+        at the identity."""
+        roots = {f: self._root(f) for f in self.frame_in_start}
+        return {f: T for f, (g, T) in roots.items() if g == frame}
+
+    def _root(self, frame: int) -> tuple[int, Pose]:
+        """The frame `frame` was last merged into (itself when never merged), and its pose there."""
+        T, g = Pose.identity(), frame
+        while g in self.est_transforms:
+            older, T_g = self.est_transforms[g]
+            T, g = T_g.compose(T), older
+        return g, T
 
     def _explore(self, pose: Pose, scan: Scan, observed: list[Curve], quality):  # noqa: ANN001, ANN202
         decision = self.explorer.step(pose, scan, self._bumped)
@@ -391,7 +476,7 @@ class SplamRun:
     # -- the run ---------------------------------------------------------------------------------
     def run(self, progress: ProgressCallback | None = None) -> RunResult:
         start = self.world.start
-        gt, est, odom, step_ms = [], [], [], []
+        gt, est, odom, step_ms = [], self.est_log, self.odom_log, []
         t_run = time.perf_counter()
         interrupted = False
         parent_unreachable = False
@@ -416,6 +501,8 @@ class SplamRun:
                     decision = self._explore(pose, scan, observed, quality)
                     parent_unreachable = decision.parent_unreachable
                     merged = self._relocalize(step, decision)
+                    if parent_unreachable and not merged:
+                        self._on_parent_unreachable()
                     gt.append(start.between(self.robot.true_pose).as_array())
                     est.append(self.localizer.pose.as_array())  # after a merge: the merged frame
                     self.est_frames.append(self.frame)
@@ -508,7 +595,6 @@ class SplamRun:
         metrics of what it did (with the online trajectory's and map's errors beside them)."""
         from bsplam.backend.loop_closure import (
             Keyframe,
-            carried,
             close_loops,
             corrected_trajectory,
             rebuild_map,
@@ -528,10 +614,7 @@ class SplamRun:
         new_keyframes = [
             (k, Pose(*p), s) for (k, _, s), p in zip(keyframes, closed.poses, strict=True)
         ]
-        nodes = carried(np.array([n.pose for n in tree.nodes]), kfs, closed.poses)
-        abandoned = tree.abandoned
-        dropped = carried(np.column_stack([abandoned, np.zeros(len(abandoned))]), kfs, closed.poses)
-        new_tree = tree.moved([Pose(*p) for p in nodes], dropped[:, :2])
+        new_tree = MapCorrection(kfs, closed.poses).tree(tree)
         gt_arr = np.array(gt).reshape(-1, 3)
         extra = {
             "online_ate_rmse_m": ate_rmse(est, gt_arr, scored),
@@ -544,6 +627,7 @@ class SplamRun:
                 "loop_edges": closed.loop_edges,
                 "loop_edges_kept": closed.loop_edges_kept,
                 "iterations": closed.iterations,
+                "during_run": list(self.closures),  # steps of the closures before the end
             },
         }
         return new_est, new_keyframes, new_curves, new_tree, extra
@@ -552,13 +636,36 @@ class SplamRun:
         """Each frame's pose in the start frame, following the merges (new frame → older frame)."""
         out: dict[int, Pose | None] = {}
         for f in self.frame_in_start:
-            T, g = Pose.identity(), f
-            while g in self.est_transforms:
-                older, T_g = self.est_transforms[g]
-                T, g = T_g.compose(T), older
+            g, T = self._root(f)
             base = self.frame_in_start.get(g)
             out[f] = None if base is None else base.compose(T)
         return out
+
+
+@dataclass(frozen=True)
+class MapCorrection:
+    """A loop closure's correction of a map: its keyframes (online poses) and their corrected
+    poses (N, 3)."""
+
+    keyframes: list
+    poses: np.ndarray
+
+    def tree(self, tree):  # noqa: ANN001,ANN201
+        """The exploration tree with its nodes and abandoned points moved with the correction of
+        the nearest keyframe (`loop_closure.carried`)."""
+        from bsplam.backend.loop_closure import carried
+
+        nodes = carried(np.array([n.pose for n in tree.nodes]), self.keyframes, self.poses)
+        abandoned = tree.abandoned
+        points = np.column_stack([abandoned, np.zeros(len(abandoned))])
+        dropped = carried(points, self.keyframes, self.poses)
+        return tree.moved([Pose(*p) for p in nodes], dropped[:, :2])
+
+    def recent(self, pose: Pose) -> Pose:
+        """A pose placed after the last keyframe (the robot's), moved with that keyframe: its
+        pose relative to it kept."""
+        last = self.keyframes[-1].pose
+        return Pose(*self.poses[-1]).compose(last.between(pose))
 
 
 def make_explorer(name: str, world: World, rng: np.random.Generator):  # noqa: ANN201
