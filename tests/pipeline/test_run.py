@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 import json
 import math
@@ -346,3 +347,30 @@ def test_a_node_that_cannot_be_reached_loop_closes_the_map_and_carries_the_robot
     if move is not None and move.goal_node is not None:  # the goal node, where it is now
         goal = tree.node(move.goal_node).pose
         assert move.goal == pytest.approx((goal.x, goal.y))
+
+
+def test_a_node_out_of_reach_mid_run_is_closed_with_that_steps_records() -> None:
+    """The parent-unreachable event comes with a step's decision, and that step may have made a
+    keyframe (a new node): the closure then runs with the step's own records, and the run goes
+    on in the same frame, on the truth. Fails if the closure runs before the step is recorded
+    (it raised an IndexError mid-run on lirmm seed 4)."""
+    from bsplam.pipeline.run import RunOptions, SplamRun
+
+    class OutOfReach(SplamRun):
+        fired: int | None = None
+
+        def _explore(self, pose, scan, observed, quality):  # noqa: ANN001,ANN202
+            d = super()._explore(pose, scan, observed, quality)
+            made_keyframe = bool(self.keyframes) and self.keyframes[-1][0] == self.step
+            if self.fired is None and self.step >= 300 and d.new_node and made_keyframe:
+                self.fired = self.step
+                return dataclasses.replace(d, parent_unreachable=True)
+            return d
+
+    run = OutOfReach(load_world(str(WORLD)), RunOptions(seed=2, max_steps=500))
+    r = run.run()
+    assert run.fired is not None and run.closures == [run.fired]
+    assert len(r.gt) == len(r.online_est) == 500 and not r.kidnaps
+    assert r.false_kidnap_detections == 0
+    after = np.hypot(*(r.online_est[run.fired :, :2] - r.gt[run.fired :, :2]).T)
+    assert after.max() < 0.05

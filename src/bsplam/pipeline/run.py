@@ -501,12 +501,12 @@ class SplamRun:
                     decision = self._explore(pose, scan, observed, quality)
                     parent_unreachable = decision.parent_unreachable
                     merged = self._relocalize(step, decision)
-                    if parent_unreachable and not merged:
-                        self._on_parent_unreachable()
                     gt.append(start.between(self.robot.true_pose).as_array())
                     est.append(self.localizer.pose.as_array())  # after a merge: the merged frame
                     self.est_frames.append(self.frame)
                     odom.append(self.robot.odom_pose.as_array())
+                    if parent_unreachable and not merged:  # after this step's records: the
+                        self._on_parent_unreachable()  # closure corrects them with the rest
                     # the decision was the kidnap-time tree's: after a merge the explorer goes
                     # on with the merged tree's open nodes, however that tree had ended
                     if (decision.done or decision.stuck) and not merged:
