@@ -330,7 +330,7 @@ def rebuild_map(keyframes: Sequence[Keyframe], poses: np.ndarray) -> CurveMap:
     return curve_map
 
 
-def _with_keyframe(p: Pose, keyframe: Keyframe, corrected: np.ndarray) -> np.ndarray:
+def with_keyframe(p: Pose, keyframe: Keyframe, corrected: np.ndarray) -> np.ndarray:
     """p (online map) moved with its keyframe: its pose relative to the keyframe kept, the
     keyframe at its `corrected` pose (3,)."""
     return Pose(*corrected).compose(keyframe.pose.between(p)).as_array()
@@ -346,7 +346,7 @@ def carried(poses: np.ndarray, keyframes: Sequence[Keyframe], corrected: np.ndar
     _, nearest = cKDTree(online[:, :2]).query(P[:, :2])
     return np.array(
         [
-            _with_keyframe(Pose(*p), keyframes[k], corrected[k])
+            with_keyframe(Pose(*p), keyframes[k], corrected[k])
             for p, k in zip(P, nearest, strict=True)
         ]
     ).reshape(-1, 3)
@@ -378,11 +378,11 @@ def corrected_trajectory(
         frac = np.where(ts < s[0], 0.0, frac)
         for t, a, b, f in zip(ts, ks[after], ks[nxt], frac, strict=True):
             p = Pose(*est[t])
-            pa = _with_keyframe(p, keyframes[a], poses[a])
+            pa = with_keyframe(p, keyframes[a], poses[a])
             if f <= 0.0 or a == b:
                 out[t] = pa
                 continue
-            pb = _with_keyframe(p, keyframes[b], poses[b])
+            pb = with_keyframe(p, keyframes[b], poses[b])
             out[t, :2] = (1 - f) * pa[:2] + f * pb[:2]
             out[t, 2] = wrap_angle(pa[2] + f * wrap_angle(pb[2] - pa[2]))
     return out

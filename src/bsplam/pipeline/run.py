@@ -305,12 +305,7 @@ class SplamRun:
         keyframes, this map's estimates so far and the curve map are replaced by the corrected
         ones; the correction is returned for what the caller carries (tree, pose); None when off
         or with fewer than 2 keyframes."""
-        from bsplam.backend.loop_closure import (
-            Keyframe,
-            close_loops,
-            corrected_trajectory,
-            rebuild_map,
-        )
+        from bsplam.backend.loop_closure import close_loops, corrected_trajectory, rebuild_map
 
         if not self.options.loop_closure or self.options.odometry_only:
             return None
@@ -319,15 +314,9 @@ class SplamRun:
             return None
         in_frame = self._frames_in_frame(self.frame)
         steps = [t for t, f in enumerate(self.est_frames) if f in in_frame]
-        epochs = np.searchsorted(
-            np.array(self.new_map_steps, dtype=int), np.arange(len(self.est_log)), "right"
-        )
-        kfs = []
-        for i in mine:
-            k, _, p, s = self.keyframes[i]
-            kfs.append(
-                Keyframe(k, p, Pose(*self.odom_log[k]), s, int(epochs[k]), self.keyframe_curves[k])
-            )
+        epochs = self._epochs(len(self.est_log))
+        entries = [(k, p, s) for k, _, p, s in (self.keyframes[i] for i in mine)]
+        kfs = self._keyframes(entries, self.odom_log, epochs)
         closed = close_loops(kfs)
         est = np.array(
             [in_frame[self.est_frames[t]].compose(Pose(*self.est_log[t])).as_array() for t in steps]
@@ -357,6 +346,21 @@ class SplamRun:
         if self._last_key is not None:
             self._last_key = correction.recent(self._last_key)
         self.explorer.carry(correction.tree(self.explorer.tree), correction.recent)
+
+    def _epochs(self, n: int) -> np.ndarray:
+        """The tracking epoch of each of the first `n` steps: how many new maps were started up
+        to it (keyframes of different epochs have no odometry edge between them)."""
+        return np.searchsorted(np.array(self.new_map_steps, dtype=int), np.arange(n), "right")
+
+    def _keyframes(self, entries, odom, epochs: np.ndarray) -> list:  # noqa: ANN001
+        """(step, pose, scan) entries as `loop_closure.Keyframe`s, with each step's dead-reckoning
+        pose from `odom` (per step, start frame) and its epoch."""
+        from bsplam.backend.loop_closure import Keyframe
+
+        return [
+            Keyframe(k, p, Pose(*odom[k]), s, int(epochs[k]), self.keyframe_curves[k])
+            for k, p, s in entries
+        ]
 
     def _frames_in_frame(self, frame: int) -> dict[int, Pose]:
         """Each frame merged (directly or not) into `frame`, with its pose in it; `frame` itself
@@ -593,21 +597,11 @@ class SplamRun:
         """The keyframe pose graph over the start-frame keyframes (`backend.loop_closure`): the
         corrected trajectory, keyframes, rebuilt curve map and tree (start frame), and the
         metrics of what it did (with the online trajectory's and map's errors beside them)."""
-        from bsplam.backend.loop_closure import (
-            Keyframe,
-            close_loops,
-            corrected_trajectory,
-            rebuild_map,
-        )
+        from bsplam.backend.loop_closure import close_loops, corrected_trajectory, rebuild_map
         from bsplam.metrics import ate_rmse, map_error
 
-        epochs = np.searchsorted(
-            np.array(self.new_map_steps, dtype=int), np.arange(len(est)), "right"
-        )
-        kfs = [
-            Keyframe(k, p, Pose(*odom[k]), s, int(epochs[k]), self.keyframe_curves[k])
-            for k, p, s in keyframes
-        ]
+        epochs = self._epochs(len(est))
+        kfs = self._keyframes(keyframes, odom, epochs)
         closed = close_loops(kfs)
         new_est = corrected_trajectory(est, epochs, kfs, closed.poses)
         new_curves = list(rebuild_map(kfs, closed.poses).curves)
@@ -664,8 +658,9 @@ class MapCorrection:
     def recent(self, pose: Pose) -> Pose:
         """A pose placed after the last keyframe (the robot's), moved with that keyframe: its
         pose relative to it kept."""
-        last = self.keyframes[-1].pose
-        return Pose(*self.poses[-1]).compose(last.between(pose))
+        from bsplam.backend.loop_closure import with_keyframe
+
+        return Pose(*with_keyframe(pose, self.keyframes[-1], self.poses[-1]))
 
 
 def make_explorer(name: str, world: World, rng: np.random.Generator):  # noqa: ANN201
