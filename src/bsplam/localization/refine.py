@@ -315,6 +315,14 @@ def eigen_analysis(
     return lam, V, lam >= max(threshold, ratio * lam[-1])
 
 
+def observed_information(ref: Refinement) -> np.ndarray:
+    """The refinement's JᵀWJ (pose coordinates: x, y [m], θ [rad]; equivalent points) restricted
+    to its observable eigen-directions, zero along the others: along those the pose is the prior
+    it was given, not a measurement."""
+    V = ref.eigenvectors[:, ref.observable]
+    return ((V * ref.eigenvalues[ref.observable]) @ V.T) * _SCALE2
+
+
 def project_onto_observable(
     prior: Pose, pose: Pose, eigenvectors: np.ndarray, observable: np.ndarray
 ) -> Pose:
