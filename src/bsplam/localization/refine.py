@@ -74,7 +74,6 @@ REPASS_MOVE = (0.05, 0.02)  # [m, rad] a pass that moved the pose more than this
 MAX_PASSES = 3
 
 _SCALE = np.array([1.0, 1.0, ROTATION_SCALE])
-_SCALE2 = np.outer(_SCALE, _SCALE)
 
 
 class Refinement(NamedTuple):
@@ -216,14 +215,22 @@ def _add_anchors(A, B, x, c, weight, H, g):  # noqa: ANN001,ANN202
 
 
 @numba.njit(cache=True)
-def _observable_step(H, g, threshold, ratio, scale):  # noqa: ANN001,ANN202
-    """The Gauss–Newton step −H⁺g restricted to the eigen-directions with eigenvalue ≥ threshold
-    and ≥ ratio × the largest."""
+def _scaled_eigh(H, scale):  # noqa: ANN001,ANN202
+    """Eigenvalues (ascending) and eigenvectors (columns, C order as numpy's) of the 3 × 3 H in
+    scaled coordinates: H_ab / (scale_a scale_b)."""
     Hs = np.empty((3, 3))
     for a in range(3):
         for b in range(3):
             Hs[a, b] = H[a, b] / (scale[a] * scale[b])
     lam, V = np.linalg.eigh(Hs)
+    return lam, np.ascontiguousarray(V)
+
+
+@numba.njit(cache=True)
+def _observable_step(H, g, threshold, ratio, scale):  # noqa: ANN001,ANN202
+    """The Gauss–Newton step −H⁺g restricted to the eigen-directions with eigenvalue ≥ threshold
+    and ≥ ratio × the largest."""
+    lam, V = _scaled_eigh(H, scale)
     threshold = max(threshold, ratio * lam[2])
     step = np.zeros(3)
     for e in range(3):
@@ -310,8 +317,9 @@ def eigen_analysis(
     H: np.ndarray, threshold: float, ratio: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eigenvalues (ascending), eigenvectors (columns) of H in scaled coordinates, observable flags
-    (eigenvalue ≥ threshold and ≥ ratio × the largest)."""
-    lam, V = np.linalg.eigh(H / _SCALE2)
+    (eigenvalue ≥ threshold and ≥ ratio × the largest). Compiled: numpy's eigh of a 3 × 3 costs
+    ~4× the LAPACK call it wraps."""
+    lam, V = _scaled_eigh(np.ascontiguousarray(H, dtype=float), _SCALE)
     return lam, V, lam >= max(threshold, ratio * lam[-1])
 
 
