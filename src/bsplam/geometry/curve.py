@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 
+import numba
 import numpy as np
 from scipy.interpolate import BSpline
 
@@ -109,8 +110,7 @@ class Curve:
     def polygon_length(self) -> float:
         """Length [m] of the control polygon: an upper bound of the arc length (within ~1 % for
         a fitted run), without the arc-length table."""
-        d = np.diff(self.control_points, axis=0)
-        return float(np.hypot(d[:, 0], d[:, 1]).sum())
+        return float(_segment_lengths(np.ascontiguousarray(self.control_points, dtype=float)).sum())
 
     def u_at_length(self, s: np.ndarray | float) -> np.ndarray:
         """Parameter(s) at arc length s [m] from the start (clipped to the curve)."""
@@ -193,3 +193,13 @@ class Curve:
             "knots": [float(k) for k in self.knots],
             "control_points": [[float(x), float(y)] for x, y in self.control_points],
         }
+
+
+@numba.njit(cache=True)
+def _segment_lengths(P):  # noqa: ANN001,ANN202 - compiled arrays
+    """|P_i+1 − P_i| [m] of the (n, 2) polygon's n − 1 sides: np.hypot(*np.diff(P, axis=0).T)
+    without its ~15 µs of call overhead (both are libm's hypot)."""
+    out = np.empty(max(P.shape[0] - 1, 0))
+    for i in range(len(out)):
+        out[i] = math.hypot(P[i + 1, 0] - P[i, 0], P[i + 1, 1] - P[i, 1])
+    return out
