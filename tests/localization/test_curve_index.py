@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 
 from bsplam.geometry.bspline_basis import clamped_bspline
 from bsplam.geometry.curve import Curve
-from bsplam.localization.curve_index import CurveIndex, grid_nearest_facing, grid_nearest_one
+from bsplam.geometry.point_grid import grid_nearest_facing, grid_nearest_one
+from bsplam.localization.curve_index import CurveIndex
 
 
 def _curves(rng: np.random.Generator, n: int) -> list[Curve]:

@@ -22,8 +22,9 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from bsplam.geometry.point_grid import grid_nearest_facing
 from bsplam.geometry.se2 import Pose, wrap_angle
-from bsplam.localization.curve_index import CurveIndex, grid_nearest_facing
+from bsplam.localization.curve_index import CurveIndex
 
 GATES = (
     0.5,

@@ -1,0 +1,152 @@
+"""Nearest-point queries on fixed planar points: a uniform grid of cells, a compiled ring search.
+
+The points are bucketed over a square window around where the queries are (compressed rows: one
+offset per cell), not over all of them: a 500 m building at 0.1 m cells would take 25 M cells; the
+window is rebuilt when a queried disc leaves it. A query scans the cells around its own, nearest
+ring first, and stops once the next ring cannot hold anything nearer: the exact nearest point
+within the gate, whatever the cell size.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+BORDER_SLACK = 1e-9  # [m] a sample may sit this far on the wrong side of its cell's border (the
+# bucketing's floor division rounds; coordinates of 1 km err by ~1e-13 m)
+WINDOW_MARGIN = 4.0  # [m] the bucketed window reaches this beyond the queried disc, so a robot
+# moving at 0.4 m/s re-buckets every ~10 s, not every scan
+
+
+@numba.njit(cache=True)
+def _scan_cell(qx, qy, qnx, qny, min_cos, pts, nrm, start, c, best, bi):  # noqa: ANN001,ANN202
+    """The nearer of (best, bi) and the samples of cell c (squared distance, index), among those
+    whose normal is within acos(min_cos) of ±(qnx, qny); `min_cos` ≤ 0 takes every sample."""
+    for m in range(start[c], start[c + 1]):
+        if min_cos > 0.0 and abs(nrm[m, 0] * qnx + nrm[m, 1] * qny) < min_cos:
+            continue
+        dx = pts[m, 0] - qx
+        dy = pts[m, 1] - qy
+        d2 = dx * dx + dy * dy
+        if d2 < best:
+            best = d2
+            bi = m
+    return best, bi
+
+
+@numba.njit(cache=True)
+def _ring_search(qx, qy, qnx, qny, min_cos, nrm, pts, start, ox, oy, cell, nx, ny, gate):  # noqa: ANN001,ANN202,E501
+    """Cells visited ring by ring around the query's cell; the search stops once the next ring
+    cannot hold anything nearer: ring R+1 lies beyond the (2R+1)² block around the query's cell,
+    R cells plus the query's distance to its own cell's border away (less BORDER_SLACK for the
+    rounding of the bucketing), and a sample only replaces a strictly nearer one. A point on a
+    wall costs 1 to 9 cells whatever the gate."""
+    reach = int(math.ceil(gate / cell))
+    cx = int(math.floor((qx - ox) / cell))
+    cy = int(math.floor((qy - oy) / cell))
+    cx0 = ox + cx * cell
+    cy0 = oy + cy * cell
+    inner = min(qx - cx0, cx0 + cell - qx, qy - cy0, cy0 + cell - qy) - BORDER_SLACK
+    best = gate * gate
+    bi = -1
+    for ring in range(reach + 1):
+        x0, x1, y0, y1 = cx - ring, cx + ring, cy - ring, cy + ring
+        for ix in range(max(x0, 0), min(x1, nx - 1) + 1):
+            # the column's distance to the query, less the slack: a cell at least as far as the
+            # best so far cannot hold a strictly nearer sample and is skipped
+            gx = max(ox + ix * cell - qx, qx - (ox + (ix + 1) * cell), 0.0) - BORDER_SLACK
+            gx2 = gx * gx if gx > 0.0 else 0.0
+            if ix in (x0, x1):  # the ring's two full columns
+                lo, hi, step = max(y0, 0), min(y1, ny - 1), 1
+            else:  # top and bottom cells only
+                lo, hi, step = y0, y1, y1 - y0
+            for iy in range(lo, hi + 1, step):
+                if iy < 0 or iy >= ny:
+                    continue
+                gy = max(oy + iy * cell - qy, qy - (oy + (iy + 1) * cell), 0.0) - BORDER_SLACK
+                if gx2 + (gy * gy if gy > 0.0 else 0.0) >= best:
+                    continue
+                best, bi = _scan_cell(
+                    qx, qy, qnx, qny, min_cos, pts, nrm, start, ix * ny + iy, best, bi
+                )
+        if bi >= 0:
+            if best <= (ring * cell) ** 2:
+                break
+            bound = ring * cell + inner  # nearest reach of ring + 1
+            if bound > 0.0 and best < bound * bound:
+                break
+    return bi, best
+
+
+@numba.njit(cache=True)
+def grid_nearest_facing(qx, qy, qnx, qny, min_cos, nrm, pts, start, ox, oy, cell, nx, ny, gate):  # noqa: ANN001,ANN201,E501
+    """`grid_nearest_one` among the samples whose normal agrees with the query's unit normal
+    (qnx, qny) up to sign (|cos| ≥ `min_cos`); a zero query normal (unknown) accepts every sample.
+    A laser point on one wall then never pairs with the end of a wall meeting it at right angles
+    (a T-junction seen from the other side), which would tell the pose along the first wall."""
+    if qnx == 0.0 and qny == 0.0:
+        min_cos = 0.0
+    return _ring_search(qx, qy, qnx, qny, min_cos, nrm, pts, start, ox, oy, cell, nx, ny, gate)
+
+
+@numba.njit(cache=True)
+def grid_nearest_one(qx, qy, pts, start, ox, oy, cell, nx, ny, gate):  # noqa: ANN001,ANN201
+    """Index of the nearest bucketed sample within `gate` of (qx, qy) and its squared distance
+    (-1 when none). Compiled; the refinement calls it from its own loop."""
+    return _ring_search(qx, qy, 0.0, 0.0, 0.0, pts, pts, start, ox, oy, cell, nx, ny, gate)
+
+
+class Window(NamedTuple):
+    """The points within a square window, bucketed: `order` (M,) their indices in the input, in
+    bucket order; `points` (M, 2) = input[order]; `start` (n² + 1,) offsets of the cells' rows
+    (cell (i, j) is row i·n + j); origin (ox, oy) [m], `cell` [m], n cells a side."""
+
+    order: np.ndarray
+    points: np.ndarray
+    start: np.ndarray
+    ox: float
+    oy: float
+    cell: float
+    n: int
+
+
+def bucket(points: np.ndarray, center: np.ndarray, half: float, cell: float) -> Window:
+    """The points (K, 2) within `half` [m] (each axis) of `center` (2,), bucketed in `cell` cells."""
+    lo = np.asarray(center, float) - half
+    keep = np.flatnonzero(np.all(np.abs(points - center) <= half, axis=1))
+    pts = points[keep]
+    n = int(2 * half // cell) + 1
+    ij = ((pts - lo) // cell).astype(np.int64)
+    key = ij[:, 0] * n + ij[:, 1]
+    order = np.argsort(key, kind="stable")
+    start = np.zeros(n * n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(key, minlength=n * n), out=start[1:])
+    idx = keep[order]
+    return Window(
+        idx, np.ascontiguousarray(points[idx]), start, float(lo[0]), float(lo[1]), cell, n
+    )
+
+
+class PointGrid:
+    """Fixed points (K, 2) for nearest queries, bucketed over a window around the last queries."""
+
+    def __init__(self, points: np.ndarray, cell: float) -> None:
+        self.points = points
+        self.cell = cell
+        self._window: tuple[np.ndarray, float, Window] | None = None  # (centre, half size, ...)
+
+    def window(self, center: np.ndarray, radius: float) -> Window:
+        """The bucketed window holding the disc (`center` (2,), `radius` [m]); the last one while
+        it does, else one reaching WINDOW_MARGIN beyond the disc."""
+        w = self._window
+        if w is None or np.max(np.abs(center - w[0])) + radius > w[1]:
+            half = radius + WINDOW_MARGIN
+            self._window = (
+                np.array(center, float),
+                half,
+                bucket(self.points, center, half, self.cell),
+            )
+        return self._window[2]
