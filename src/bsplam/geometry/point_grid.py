@@ -99,6 +99,28 @@ def grid_nearest_one(qx, qy, pts, start, ox, oy, cell, nx, ny, gate):  # noqa: A
     return _ring_search(qx, qy, 0.0, 0.0, 0.0, pts, pts, start, ox, oy, cell, nx, ny, gate)
 
 
+@numba.njit(cache=True)
+def _box(P):  # noqa: ANN001,ANN202
+    """Centre (x, y) and half side [m] of the smallest square around the points P (K ≥ 1, 2)."""
+    x0, y0 = P[0, 0], P[0, 1]
+    x1, y1 = x0, y0
+    for k in range(1, P.shape[0]):
+        x0, x1 = min(x0, P[k, 0]), max(x1, P[k, 0])
+        y0, y1 = min(y0, P[k, 1]), max(y1, P[k, 1])
+    return 0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * max(x1 - x0, y1 - y0)
+
+
+@numba.njit(cache=True)
+def _nearest_each(P, order, pts, start, ox, oy, cell, n, gate):  # noqa: ANN001,ANN202
+    """`grid_nearest_one` of every query point P (K, 2), as indices into the bucketed input
+    (`order`), -1 where none."""
+    out = np.empty(P.shape[0], dtype=np.int64)
+    for k in range(P.shape[0]):
+        j, _ = grid_nearest_one(P[k, 0], P[k, 1], pts, start, ox, oy, cell, n, n, gate)
+        out[k] = order[j] if j >= 0 else -1
+    return out
+
+
 class Window(NamedTuple):
     """The points within a square window, bucketed: `order` (M,) their indices in the input, in
     bucket order; `points` (M, 2) = input[order]; `start` (n² + 1,) offsets of the cells' rows
@@ -142,11 +164,18 @@ class PointGrid:
         """The bucketed window holding the disc (`center` (2,), `radius` [m]); the last one while
         it does, else one reaching WINDOW_MARGIN beyond the disc."""
         w = self._window
-        if w is None or np.max(np.abs(center - w[0])) + radius > w[1]:
+        if w is None or max(abs(center[0] - w[0][0]), abs(center[1] - w[0][1])) + radius > w[1]:
             half = radius + WINDOW_MARGIN
-            self._window = (
-                np.array(center, float),
-                half,
-                bucket(self.points, center, half, self.cell),
-            )
+            c = np.array(center, float)
+            self._window = (c, half, bucket(self.points, c, half, self.cell))
         return self._window[2]
+
+    def nearest(self, P: np.ndarray, gate: float) -> np.ndarray:
+        """Index (K,) of each query point's (P (K, 2)) nearest point strictly within `gate` [m]
+        (finite), -1 where none."""
+        Q = np.ascontiguousarray(P, dtype=float)
+        if not len(Q):
+            return np.zeros(0, dtype=np.int64)
+        cx, cy, half = _box(Q)
+        w = self.window(np.array([cx, cy]), half + gate)
+        return _nearest_each(Q, w.order, w.points, w.start, w.ox, w.oy, w.cell, w.n, gate)

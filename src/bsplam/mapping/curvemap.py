@@ -1,7 +1,8 @@
 """The curve map: B-spline curves in the map frame, a spatial index over them, and `integrate`.
 
-- Index: every curve sampled every `MAP_SPACING_M`, all samples in one KD-tree mapped back to their
-  curve; a query (association, nearest points) costs O(log map size). Rebuilt lazily after a change.
+- Index: every curve sampled every `MAP_SPACING_M`, all samples mapped back to their curve and
+  bucketed in a grid (`point_grid`) around the queries: a gated query (association) scans a few
+  cells, an unbounded one goes to a KD-tree. Rebuilt lazily after a change.
 - `integrate(observed)`: observed curves already in the map frame (at the corrected pose) are
   associated with tight thresholds, the end test lenient. A matched observation extends its map
   curve: both curves are sampled, the observation's samples are ordered along the map curve by
@@ -28,12 +29,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from bsplam.geometry.curve import Curve
+from bsplam.geometry.point_grid import PointGrid
 from bsplam.mapping.association import (
     MAP_SPACING_M,
     AssociationParams,
@@ -60,6 +63,8 @@ END_REDRAW_M = 0.5  # [m] a cut end's stretch an observation running past it red
 END_OVERRULE_M = 0.3  # [m] a curve running on straight (within EXTEND_MAX_TURN) this far past the
 # other's real end shows that end false (a wall end seen past a grazing, distant view): it extends
 # the union there; a shorter run past it is the rounding of a corner or noise and is cut back
+NEAREST_CELL = 0.25  # [m] grid cell of the index's nearest-sample queries: 5 samples per cell along
+# a wall; a 0.55 m association gate scans at most 7 × 7 cells
 
 
 @dataclass(frozen=True)
@@ -99,7 +104,7 @@ class _Entry(NamedTuple):
 
 
 class _Index:
-    """All map curves' samples in one KD-tree; `slot` k is the k-th curve of `ids`."""
+    """All map curves' samples, bucketed for nearest queries; `slot` k is the k-th curve of `ids`."""
 
     def __init__(self, ids: list[int], samples: list[CurveSamples]) -> None:
         self.ids = np.array(ids, dtype=np.int64)
@@ -112,13 +117,20 @@ class _Index:
         self.last = np.zeros(len(self.points), dtype=bool)
         self.first[ends - np.array(counts)] = True
         self.last[ends - 1] = True
-        self.tree = cKDTree(self.points)
+        self._grid = PointGrid(self.points, NEAREST_CELL)
+
+    @cached_property
+    def tree(self) -> cKDTree:
+        """The samples' KD-tree, for unbounded and ball queries."""
+        return cKDTree(self.points)
 
     def project(self, points: np.ndarray, max_distance: float) -> Projection:
         """Closest point on the nearest curve for each point; slot -1 where none within reach."""
         P = np.atleast_2d(np.asarray(points, float))
-        dist, j = self.tree.query(P, distance_upper_bound=max_distance + MAP_SPACING_M)
-        hit = np.isfinite(dist)
+        reach = max_distance + MAP_SPACING_M  # the nearest sample of a foot within max_distance
+        # gated: the grid (a KD-tree query costs ~60 µs of overhead alone); unbounded: the tree
+        j = self._grid.nearest(P, reach) if math.isfinite(reach) else self.tree.query(P)[1]
+        hit = j >= 0
         jj = np.where(hit, j, 0)
         s, foot, d, tan, clamped = project_on_polyline(
             P, jj, self.points, self.s, self.first, self.last
