@@ -358,24 +358,46 @@ def _end_test(
 
     On each side, each curve reaches past the overlap's last sample by some arc length; the
     difference tells which one ends first there."""
-    length_map = float(target.s[-1])
-    map_ends = target.curve.endpoints
-    map_real = (target.curve.start_is_end, target.curve.end_is_end)
-    pairs = []
-    for side, k in ((0, a), (1, b)):
-        obs_reach = float(obs.s[k] if side == 0 else obs.s[-1] - obs.s[k])
+    ok, pairs = _end_pairs(
+        obs.s,
+        obs.points,
+        (obs.curve.start_is_end, obs.curve.end_is_end),
+        proj.s,
+        float(target.s[-1]),
+        target.curve.endpoints,
+        (target.curve.start_is_end, target.curve.end_is_end),
+        a,
+        b,
+        rev,
+        p.end_tol_m,
+        p.strict_ends,
+    )
+    return pairs if ok else None
+
+
+@numba.njit(cache=True)
+def _end_pairs(
+    obs_s, obs_points, obs_real, map_s, map_length, map_ends, map_real, a, b, rev, tol, strict
+):  # noqa: ANN001,ANN202,E501
+    """`_end_test` over arrays (compiled: as Python it cost ~15 µs a match): whether it passed,
+    and the pairs. `map_s`: the observed samples' arc lengths on the map curve, `map_length` its
+    length [m]; `obs_real`, `map_real`: the (start, end) real-end flags; `tol` end_tol_m."""
+    out = np.empty((2, 2, 2))
+    e = 0
+    for side in range(2):
+        k = a if side == 0 else b
+        obs_reach = obs_s[k] if side == 0 else obs_s[-1] - obs_s[k]
         toward_start = (side == 0) != rev  # the map end this side of the overlap faces
         map_side = 0 if toward_start else 1
-        map_reach = float(proj.s[k] if toward_start else length_map - proj.s[k])
+        map_reach = map_s[k] if toward_start else map_length - map_s[k]
         diff = obs_reach - map_reach  # > 0: the observation runs on past the map curve's end
-        obs_real = obs.curve.start_is_end if side == 0 else obs.curve.end_is_end
-        if p.strict_ends and (
-            (obs_real and diff < -p.end_tol_m) or (map_real[map_side] and diff > p.end_tol_m)
-        ):
-            return None
-        if obs_real and map_real[map_side] and abs(diff) <= p.end_tol_m:
-            pairs.append([obs.points[0 if side == 0 else -1], map_ends[map_side]])
-    return np.array(pairs, float).reshape(-1, 2, 2)
+        if strict and ((obs_real[side] and diff < -tol) or (map_real[map_side] and diff > tol)):
+            return False, out[:0]
+        if obs_real[side] and map_real[map_side] and abs(diff) <= tol:
+            out[e, 0] = obs_points[0 if side == 0 else -1]
+            out[e, 1] = map_ends[map_side]
+            e += 1
+    return True, out[:e]
 
 
 def match_pair(
