@@ -67,10 +67,11 @@ def _nearest_beam(phi, n, regular, angle_min, angle_increment, angles, order, so
 
 
 @numba.njit(cache=True)
-def _agreement_counts(local, nrm, c, s, ranges, valid, no_return_free, range_max, beams):  # noqa: ANN001,ANN202,E501
+def _agreement_counts(local, nrm, c, s, ranges, range_min, no_return_free, range_max, beams):  # noqa: ANN001,ANN202,E501
     """(in view, confirmed, contradicted) of the map samples `local` (laser frame) with their
     map-frame unit normals `nrm`, the laser's heading being (cos, sin) = (c, s); `beams`: the
-    arguments of `_nearest_beam` after the angle."""
+    arguments of `_nearest_beam` after the angle. A beam is valid as in `Scan.valid`, tested
+    here for the beams the samples fall on (the mask of all of them cost ~10 µs a call)."""
     in_view = 0
     confirmed = 0
     contradicted = 0
@@ -89,7 +90,8 @@ def _agreement_counts(local, nrm, c, s, ranges, valid, no_return_free, range_max
         r = ranges[beam]
         # no return: free up to range_max
         through = no_return_free and ((not math.isfinite(r) and r > 0) or r >= range_max)
-        if not (valid[beam] or through):
+        valid = math.isfinite(r) and range_min <= r < range_max
+        if not (valid or through):
             continue
         measured = range_max if through else r
         if abs(measured - rho) <= tol:
@@ -133,7 +135,7 @@ def map_agreement(scan: Scan, pose: Pose, index: CurveIndex) -> MapAgreement:
             math.cos(laser.theta),
             math.sin(laser.theta),
             np.ascontiguousarray(scan.ranges, dtype=float),
-            scan.valid,
+            float(scan.range_min),
             scan.range_max <= NO_RETURN_FREE_RANGE,
             float(scan.range_max),
             beams,
