@@ -314,6 +314,15 @@ def _refine_loop(
     return x, H, used, sr2, n_in
 
 
+@numba.njit(cache=True)
+def _max_norm(P):  # noqa: ANN001,ANN202
+    """The largest |P_k| [m] of the (K, 2) points, 0 for none (np.hypot's, as libm's hypot)."""
+    out = 0.0
+    for k in range(P.shape[0]):
+        out = max(out, math.hypot(P[k, 0], P[k, 1]))
+    return out
+
+
 def eigen_analysis(
     H: np.ndarray, threshold: float, ratio: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -371,7 +380,7 @@ def refine(
     x = start.as_array()
     # the disc the queries stay in: the farthest point, the widest gate, and the moves a
     # correction may make (a wider move is refused by the caller anyway)
-    reach = float(np.max(np.hypot(P[:, 0], P[:, 1]), initial=0.0)) + max(p.gates) + 1.0
+    reach = _max_norm(P) + max(p.gates) + 1.0
     for _ in range(MAX_PASSES):
         x0 = x
         x, H, used, sr2, n_in = _refine_loop(
