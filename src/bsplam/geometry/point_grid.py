@@ -100,14 +100,14 @@ def grid_nearest_one(qx, qy, pts, start, ox, oy, cell, nx, ny, gate):  # noqa: A
 
 
 @numba.njit(cache=True)
-def _box(P):  # noqa: ANN001,ANN202
-    """Centre (x, y) and half side [m] of the smallest square around the points P (K ≥ 1, 2)."""
+def bounding_box(P):  # noqa: ANN001,ANN201
+    """(x_min, y_min, x_max, y_max) [m] of the points P (K ≥ 1, 2); compiled (numpy: four calls)."""
     x0, y0 = P[0, 0], P[0, 1]
     x1, y1 = x0, y0
     for k in range(1, P.shape[0]):
         x0, x1 = min(x0, P[k, 0]), max(x1, P[k, 0])
         y0, y1 = min(y0, P[k, 1]), max(y1, P[k, 1])
-    return 0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * max(x1 - x0, y1 - y0)
+    return x0, y0, x1, y1
 
 
 @numba.njit(cache=True)
@@ -176,6 +176,7 @@ class PointGrid:
         Q = np.ascontiguousarray(P, dtype=float)
         if not len(Q):
             return np.zeros(0, dtype=np.int64)
-        cx, cy, half = _box(Q)
-        w = self.window(np.array([cx, cy]), half + gate)
+        x0, y0, x1, y1 = bounding_box(Q)
+        half = 0.5 * max(x1 - x0, y1 - y0)
+        w = self.window(np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1)]), half + gate)
         return _nearest_each(Q, w.order, w.points, w.start, w.ox, w.oy, w.cell, w.n, gate)

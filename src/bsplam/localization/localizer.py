@@ -26,6 +26,7 @@ import numpy as np
 
 from bsplam.geometry.alignment import align_graphs
 from bsplam.geometry.curve import Curve
+from bsplam.geometry.point_grid import bounding_box
 from bsplam.geometry.se2 import Pose
 from bsplam.localization.curve_index import CurveIndex
 from bsplam.localization.odometry_calibration import OdometryScale
@@ -281,8 +282,9 @@ def _clearly_better(
 
 
 def _extent(pts: np.ndarray) -> float:
-    """The larger side [m] of the bounding box of (N, 2) points: np.ptp's arithmetic."""
-    return float((pts.max(axis=0) - pts.min(axis=0)).max())
+    """The larger side [m] of the bounding box of (N ≥ 1, 2) points: np.ptp's arithmetic."""
+    x0, y0, x1, y1 = bounding_box(pts)
+    return max(x1 - x0, y1 - y0)
 
 
 def graph_correction(
