@@ -34,7 +34,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from bsplam.geometry.curve import Curve
-from bsplam.mapping.fitting import sample_curve
+from bsplam.mapping.fitting import sample_curve, sample_curve_points
 
 MAP_SPACING_M = 0.05  # [m] map curve samples: the chord then strays < 1.3 mm from a 0.25 m-radius
 # pillar (Δs²/8R), well under the laser noise
@@ -195,7 +195,7 @@ class ObservedSamples(NamedTuple):
 
     @staticmethod
     def of(curve: Curve, spacing: float) -> ObservedSamples:
-        s, pts, _ = sample_curve(curve, spacing)
+        s, pts = sample_curve_points(curve, spacing)
         return ObservedSamples(curve, s, pts, _chord_directions(pts))
 
 

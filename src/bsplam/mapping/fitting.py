@@ -113,8 +113,8 @@ def _derivative(t: np.ndarray, P: np.ndarray, p: int, u: np.ndarray) -> np.ndarr
 
 
 @numba.njit(cache=True)
-def _arc_samples(t: np.ndarray, P: np.ndarray, p: int, spacing: float):  # noqa: ANN202
-    """Arc lengths, points and unit tangents every ~`spacing` of arc length, ends included."""
+def _arc_points(t: np.ndarray, P: np.ndarray, p: int, spacing: float):  # noqa: ANN202
+    """Arc lengths, parameters and points every ~`spacing` of arc length, ends included."""
     u0 = t[p]
     u1 = t[len(t) - p - 1]
     breaks = np.unique(t[p : len(t) - p])
@@ -133,7 +133,13 @@ def _arc_samples(t: np.ndarray, P: np.ndarray, p: int, spacing: float):  # noqa:
     n = max(1, math.ceil(cum[-1] / spacing))
     s = np.linspace(0.0, cum[-1], n + 1)
     u = np.minimum(np.maximum(np.interp(s, cum, u_tab), u0), u1)
-    pts = _evaluate(t, P, p, u)
+    return s, u, _evaluate(t, P, p, u)
+
+
+@numba.njit(cache=True)
+def _arc_samples(t: np.ndarray, P: np.ndarray, p: int, spacing: float):  # noqa: ANN202
+    """Arc lengths, points and unit tangents every ~`spacing` of arc length, ends included."""
+    s, u, pts = _arc_points(t, P, p, spacing)
     d = _derivative(t, P, p, u)
     for i in range(len(u)):
         norm = math.hypot(d[i, 0], d[i, 1])
@@ -156,11 +162,21 @@ def spline_points(knots: np.ndarray, control_points: np.ndarray, u: np.ndarray) 
 def sample_curve(curve: Curve, spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """`curve` every ~`spacing` [m] of arc length, both ends included: arc lengths (K,) [m], points
     (K, 2) and unit tangents (K, 2). Compiled: ~20× faster than going through scipy's BSpline."""
-    return _arc_samples(
+    return _arc_samples(*_spline_arrays(curve), float(spacing))
+
+
+def sample_curve_points(curve: Curve, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    """`sample_curve`'s arc lengths and points, without the tangents (a third of its cost)."""
+    s, _, pts = _arc_points(*_spline_arrays(curve), float(spacing))
+    return s, pts
+
+
+def _spline_arrays(curve: Curve) -> tuple[np.ndarray, np.ndarray, int]:
+    """Knots, control points and degree of `curve` as the compiled evaluations take them."""
+    return (
         np.ascontiguousarray(curve.knots, dtype=float),
         np.ascontiguousarray(curve.control_points, dtype=float),
         int(curve.degree),
-        float(spacing),
     )
 
 
