@@ -203,13 +203,14 @@ class CurveMap:
             return []
         samples = [ObservedSamples.of(c, p.spacing_m) for c in observed]
         proj = index.project(np.concatenate([o.points for o in samples]), p.gate_m)
+        slots = proj.slot.tolist()  # the slots as a list: sets of its slices cost no numpy call
         matches = []
         start = 0
         for i, obs in enumerate(samples):
             rows = slice(start, start + len(obs.s))
             start += len(obs.s)
             pr = Projection(*(a[rows] for a in proj))
-            for slot in sorted(set(pr.slot[pr.slot >= 0].tolist())):  # np.unique: 3× the cost
+            for slot in sorted(set(slots[rows]) - {-1}):  # np.unique: 3× the cost
                 cid = int(index.ids[slot])
                 m = evaluate_overlap(
                     obs, pr, pr.slot == slot, self._entries[cid].samples, i, cid, p
