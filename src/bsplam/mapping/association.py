@@ -56,7 +56,8 @@ class Projection(NamedTuple):
 
 
 @numba.njit(cache=True)
-def _project(P, j, pts, s, first, last):  # noqa: ANN001,ANN202 - compiled arrays
+def polyline_projection(P, j, pts, s, first, last):  # noqa: ANN001,ANN201 - compiled arrays
+    """`project_on_polyline`, compiled, for compiled callers (arrays as it passes them)."""
     n = len(P)
     out_s = np.zeros(n)
     foot = np.zeros((n, 2))
@@ -107,7 +108,7 @@ def project_on_polyline(
 
     The segments before and after vertex j are tried (`first` / `last` flag polyline ends, where
     there is none). Returns s, foot, distance, unit tangent, clamped (beyond a polyline end)."""
-    return _project(
+    return polyline_projection(
         np.ascontiguousarray(P, dtype=float), np.asarray(j, dtype=np.int64), pts, s, first, last
     )
 

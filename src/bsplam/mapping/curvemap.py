@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from typing import NamedTuple
 
+import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -46,7 +47,7 @@ from bsplam.mapping.association import (
     Projection,
     evaluate_overlap,
     match_pair,
-    project_on_polyline,
+    polyline_projection,
 )
 from bsplam.mapping.fitting import DEGREE, KNOT_SPACING_M, fit_spline, spline_points
 
@@ -130,20 +131,42 @@ class _Index:
         reach = max_distance + MAP_SPACING_M  # the nearest sample of a foot within max_distance
         # gated: the grid (a KD-tree query costs ~60 µs of overhead alone); unbounded: the tree
         j = self._grid.nearest(P, reach) if math.isfinite(reach) else self.tree.query(P)[1]
-        hit = j >= 0
-        jj = np.where(hit, j, 0)
-        s, foot, d, tan, clamped = project_on_polyline(
-            P, jj, self.points, self.s, self.first, self.last
+        return Projection(
+            *_gated_projection(
+                np.ascontiguousarray(P),
+                j,
+                self.points,
+                self.s,
+                self.first,
+                self.last,
+                self.slot,
+                max_distance,
+            )
         )
-        hit &= d <= max_distance
-        slot = np.where(hit, self.slot[jj], -1)
-        return Projection(slot, s, foot, np.where(hit, d, np.inf), tan, clamped & hit)
 
     def curves_near(self, points: np.ndarray, radius: float) -> set[int]:
         """Ids of the curves with a sample within `radius` [m] of any of the points."""
         hits = self.tree.query_ball_point(np.atleast_2d(points), radius)
         slots = {int(self.slot[k]) for row in hits for k in row}
         return {int(self.ids[k]) for k in slots}
+
+
+@numba.njit(cache=True)
+def _gated_projection(P, j, pts, s, first, last, slot_of, max_distance):  # noqa: ANN001,ANN202
+    """`Projection` fields of the points P (K, 2) on the polylines from their nearest samples j
+    (-1: none within reach): slot -1, distance inf and not clamped where the foot is farther than
+    `max_distance` [m] or there is no sample (compiled: as numpy, eight calls)."""
+    jj = np.maximum(j, 0)
+    out_s, foot, dist, tan, clamped = polyline_projection(P, jj, pts, s, first, last)
+    slot = np.empty(len(j), dtype=np.int64)
+    for k in range(len(j)):
+        if j[k] >= 0 and dist[k] <= max_distance:
+            slot[k] = slot_of[jj[k]]
+        else:
+            slot[k] = -1
+            dist[k] = np.inf
+            clamped[k] = False
+    return slot, out_s, foot, dist, tan, clamped
 
 
 class CurveMap:
