@@ -22,6 +22,7 @@ from enum import Enum
 from functools import lru_cache
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 from bsplam.geometry.alignment import align_graphs
@@ -244,20 +245,28 @@ class GraphPairs(NamedTuple):
     def information(self, pose: Pose) -> np.ndarray:
         """JᵀJ of the pairs at `pose`: point-to-line rows for curve points (a lone wall tells
         nothing along itself), both axes for end pairs, each end counting END_WEIGHT points."""
-        t = np.array([pose.x, pose.y])
-        d = self.cur - t
-        n = self.normals
-        J = np.empty((len(n), 3))
-        J[:, :2] = n
-        J[:, 2] = n[:, 1] * d[:, 0] - n[:, 0] * d[:, 1]
-        e = self.end_cur - t
-        m = len(e)
-        Je = np.zeros((2 * m, 3))  # rows [1, 0, -e_y] then [0, 1, e_x]
-        Je[:m, 0] = 1.0
-        Je[:m, 2] = -e[:, 1]
-        Je[m:, 1] = 1.0
-        Je[m:, 2] = e[:, 0]
+        J, Je = _pair_jacobians(self.cur, self.normals, self.end_cur, pose.x, pose.y)
         return J.T @ J + END_WEIGHT * (Je.T @ Je)
+
+
+@numba.njit(cache=True)
+def _pair_jacobians(cur, normals, end_cur, x, y):  # noqa: ANN001,ANN202
+    """`GraphPairs.information`'s Jacobians at the position (x, y) [m]: the point-to-line rows
+    [n_x, n_y, n_y d_x − n_x d_y] (d = cur − (x, y)), then per end e two rows [1, 0, −e_y], and
+    [0, 1, e_x] after all of those (compiled: as numpy, a dozen calls)."""
+    J = np.empty((len(cur), 3))
+    for k in range(len(cur)):
+        J[k, 0] = normals[k, 0]
+        J[k, 1] = normals[k, 1]
+        J[k, 2] = normals[k, 1] * (cur[k, 0] - x) - normals[k, 0] * (cur[k, 1] - y)
+    m = len(end_cur)
+    Je = np.zeros((2 * m, 3))
+    for k in range(m):
+        Je[k, 0] = 1.0
+        Je[k, 2] = -(end_cur[k, 1] - y)
+        Je[m + k, 1] = 1.0
+        Je[m + k, 2] = end_cur[k, 0] - x
+    return J, Je
 
 
 def _far(predicted: Pose, pose: Pose) -> bool:
