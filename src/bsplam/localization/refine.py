@@ -75,6 +75,7 @@ REPASS_MOVE = (0.05, 0.02)  # [m, rad] a pass that moved the pose more than this
 MAX_PASSES = 3
 
 _SCALE = np.array([1.0, 1.0, ROTATION_SCALE])
+_SCALE2 = np.outer(_SCALE, _SCALE)
 
 
 class Refinement(NamedTuple):
