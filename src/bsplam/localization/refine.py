@@ -22,8 +22,9 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from bsplam.geometry.point_grid import grid_nearest_facing
 from bsplam.geometry.se2 import Pose, wrap_angle
-from bsplam.localization.curve_index import CurveIndex, grid_nearest_facing
+from bsplam.localization.curve_index import CurveIndex
 
 GATES = (
     0.5,
@@ -216,14 +217,22 @@ def _add_anchors(A, B, x, c, weight, H, g):  # noqa: ANN001,ANN202
 
 
 @numba.njit(cache=True)
-def _observable_step(H, g, threshold, ratio, scale):  # noqa: ANN001,ANN202
-    """The Gauss–Newton step −H⁺g restricted to the eigen-directions with eigenvalue ≥ threshold
-    and ≥ ratio × the largest."""
+def _scaled_eigh(H, scale):  # noqa: ANN001,ANN202
+    """Eigenvalues (ascending) and eigenvectors (columns, C order as numpy's) of the 3 × 3 H in
+    scaled coordinates: H_ab / (scale_a scale_b)."""
     Hs = np.empty((3, 3))
     for a in range(3):
         for b in range(3):
             Hs[a, b] = H[a, b] / (scale[a] * scale[b])
     lam, V = np.linalg.eigh(Hs)
+    return lam, np.ascontiguousarray(V)
+
+
+@numba.njit(cache=True)
+def _observable_step(H, g, threshold, ratio, scale):  # noqa: ANN001,ANN202
+    """The Gauss–Newton step −H⁺g restricted to the eigen-directions with eigenvalue ≥ threshold
+    and ≥ ratio × the largest."""
+    lam, V = _scaled_eigh(H, scale)
     threshold = max(threshold, ratio * lam[2])
     step = np.zeros(3)
     for e in range(3):
@@ -306,12 +315,22 @@ def _refine_loop(
     return x, H, used, sr2, n_in
 
 
+@numba.njit(cache=True)
+def _max_norm(P):  # noqa: ANN001,ANN202
+    """The largest |P_k| [m] of the (K, 2) points, 0 for none (np.hypot's, as libm's hypot)."""
+    out = 0.0
+    for k in range(P.shape[0]):
+        out = max(out, math.hypot(P[k, 0], P[k, 1]))
+    return out
+
+
 def eigen_analysis(
     H: np.ndarray, threshold: float, ratio: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eigenvalues (ascending), eigenvectors (columns) of H in scaled coordinates, observable flags
-    (eigenvalue ≥ threshold and ≥ ratio × the largest)."""
-    lam, V = np.linalg.eigh(H / _SCALE2)
+    (eigenvalue ≥ threshold and ≥ ratio × the largest). Compiled: numpy's eigh of a 3 × 3 costs
+    ~4× the LAPACK call it wraps."""
+    lam, V = _scaled_eigh(np.ascontiguousarray(H, dtype=float), _SCALE)
     return lam, V, lam >= max(threshold, ratio * lam[-1])
 
 
@@ -370,7 +389,7 @@ def refine(
     x = start.as_array()
     # the disc the queries stay in: the farthest point, the widest gate, and the moves a
     # correction may make (a wider move is refused by the caller anyway)
-    reach = float(np.max(np.hypot(P[:, 0], P[:, 1]), initial=0.0)) + max(p.gates) + 1.0
+    reach = _max_norm(P) + max(p.gates) + 1.0
     for _ in range(MAX_PASSES):
         x0 = x
         x, H, used, sr2, n_in = _refine_loop(

@@ -1,7 +1,8 @@
 """The curve map: B-spline curves in the map frame, a spatial index over them, and `integrate`.
 
-- Index: every curve sampled every `MAP_SPACING_M`, all samples in one KD-tree mapped back to their
-  curve; a query (association, nearest points) costs O(log map size). Rebuilt lazily after a change.
+- Index: every curve sampled every `MAP_SPACING_M`, all samples mapped back to their curve and
+  bucketed in a grid (`point_grid`) around the queries: a gated query (association) scans a few
+  cells, an unbounded one goes to a KD-tree. Rebuilt lazily after a change.
 - `integrate(observed)`: observed curves already in the map frame (at the corrected pose) are
   associated with tight thresholds, the end test lenient. A matched observation extends its map
   curve: both curves are sampled, the observation's samples are ordered along the map curve by
@@ -28,12 +29,15 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import NamedTuple
 
+import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
 from bsplam.geometry.curve import Curve
+from bsplam.geometry.point_grid import PointGrid
 from bsplam.mapping.association import (
     MAP_SPACING_M,
     AssociationParams,
@@ -43,7 +47,7 @@ from bsplam.mapping.association import (
     Projection,
     evaluate_overlap,
     match_pair,
-    project_on_polyline,
+    polyline_projection,
 )
 from bsplam.mapping.fitting import DEGREE, KNOT_SPACING_M, fit_spline, spline_points
 
@@ -60,6 +64,8 @@ END_REDRAW_M = 0.5  # [m] a cut end's stretch an observation running past it red
 END_OVERRULE_M = 0.3  # [m] a curve running on straight (within EXTEND_MAX_TURN) this far past the
 # other's real end shows that end false (a wall end seen past a grazing, distant view): it extends
 # the union there; a shorter run past it is the rounding of a corner or noise and is cut back
+NEAREST_CELL = 0.25  # [m] grid cell of the index's nearest-sample queries: 5 samples per cell along
+# a wall; a 0.55 m association gate scans at most 7 × 7 cells
 
 
 @dataclass(frozen=True)
@@ -99,7 +105,7 @@ class _Entry(NamedTuple):
 
 
 class _Index:
-    """All map curves' samples in one KD-tree; `slot` k is the k-th curve of `ids`."""
+    """All map curves' samples, bucketed for nearest queries; `slot` k is the k-th curve of `ids`."""
 
     def __init__(self, ids: list[int], samples: list[CurveSamples]) -> None:
         self.ids = np.array(ids, dtype=np.int64)
@@ -112,26 +118,55 @@ class _Index:
         self.last = np.zeros(len(self.points), dtype=bool)
         self.first[ends - np.array(counts)] = True
         self.last[ends - 1] = True
-        self.tree = cKDTree(self.points)
+        self._grid = PointGrid(self.points, NEAREST_CELL)
+
+    @cached_property
+    def tree(self) -> cKDTree:
+        """The samples' KD-tree, for unbounded and ball queries."""
+        return cKDTree(self.points)
 
     def project(self, points: np.ndarray, max_distance: float) -> Projection:
         """Closest point on the nearest curve for each point; slot -1 where none within reach."""
         P = np.atleast_2d(np.asarray(points, float))
-        dist, j = self.tree.query(P, distance_upper_bound=max_distance + MAP_SPACING_M)
-        hit = np.isfinite(dist)
-        jj = np.where(hit, j, 0)
-        s, foot, d, tan, clamped = project_on_polyline(
-            P, jj, self.points, self.s, self.first, self.last
+        reach = max_distance + MAP_SPACING_M  # the nearest sample of a foot within max_distance
+        # gated: the grid (a KD-tree query costs ~60 µs of overhead alone); unbounded: the tree
+        j = self._grid.nearest(P, reach) if math.isfinite(reach) else self.tree.query(P)[1]
+        return Projection(
+            *_gated_projection(
+                np.ascontiguousarray(P),
+                j,
+                self.points,
+                self.s,
+                self.first,
+                self.last,
+                self.slot,
+                max_distance,
+            )
         )
-        hit &= d <= max_distance
-        slot = np.where(hit, self.slot[jj], -1)
-        return Projection(slot, s, foot, np.where(hit, d, np.inf), tan, clamped & hit)
 
     def curves_near(self, points: np.ndarray, radius: float) -> set[int]:
         """Ids of the curves with a sample within `radius` [m] of any of the points."""
         hits = self.tree.query_ball_point(np.atleast_2d(points), radius)
         slots = {int(self.slot[k]) for row in hits for k in row}
         return {int(self.ids[k]) for k in slots}
+
+
+@numba.njit(cache=True)
+def _gated_projection(P, j, pts, s, first, last, slot_of, max_distance):  # noqa: ANN001,ANN202
+    """`Projection` fields of the points P (K, 2) on the polylines from their nearest samples j
+    (-1: none within reach): slot -1, distance inf and not clamped where the foot is farther than
+    `max_distance` [m] or there is no sample (compiled: as numpy, eight calls)."""
+    jj = np.maximum(j, 0)
+    out_s, foot, dist, tan, clamped = polyline_projection(P, jj, pts, s, first, last)
+    slot = np.empty(len(j), dtype=np.int64)
+    for k in range(len(j)):
+        if j[k] >= 0 and dist[k] <= max_distance:
+            slot[k] = slot_of[jj[k]]
+        else:
+            slot[k] = -1
+            dist[k] = np.inf
+            clamped[k] = False
+    return slot, out_s, foot, dist, tan, clamped
 
 
 class CurveMap:
@@ -191,13 +226,14 @@ class CurveMap:
             return []
         samples = [ObservedSamples.of(c, p.spacing_m) for c in observed]
         proj = index.project(np.concatenate([o.points for o in samples]), p.gate_m)
+        slots = proj.slot.tolist()  # the slots as a list: sets of its slices cost no numpy call
         matches = []
         start = 0
         for i, obs in enumerate(samples):
             rows = slice(start, start + len(obs.s))
             start += len(obs.s)
             pr = Projection(*(a[rows] for a in proj))
-            for slot in sorted(set(pr.slot[pr.slot >= 0].tolist())):  # np.unique: 3× the cost
+            for slot in sorted(set(slots[rows]) - {-1}):  # np.unique: 3× the cost
                 cid = int(index.ids[slot])
                 m = evaluate_overlap(
                     obs, pr, pr.slot == slot, self._entries[cid].samples, i, cid, p
