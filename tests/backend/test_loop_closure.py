@@ -25,7 +25,6 @@ from bsplam.metrics import map_error
 from bsplam.scan import Scan
 from bsplam.sim.freespace import free_space
 from bsplam.sim.laser import Laser
-from bsplam.sim.world import World
 
 
 @pytest.fixture(scope="module")
@@ -71,30 +70,6 @@ def test_registration_recovers_a_known_relative_pose(office) -> None:  # noqa: A
     # a guess beyond the allowed move is refused rather than taken
     assert register(points, point_normals(np.ascontiguousarray(points)), CurveIndex(curves),
                     guess, max_move=(0.02, 0.01)) is None  # fmt: skip
-
-
-def test_a_corridor_registration_carries_no_information_along_the_corridor() -> None:
-    """Along a featureless corridor the registration keeps its guess: the edge must say nothing
-    there, or the pose graph is tied to whatever drift that guess had."""
-    walls = np.array([[-20.0, -1.0, 20.0, -1.0], [-20.0, 1.2, 20.0, 1.2]])
-    laser = Laser(World("corridor", Pose(0.0, 0.0, 0.0), walls, np.zeros((0, 5))))
-    a, b = Pose(0.0, 0.0, 0.0), Pose(0.4, 0.1, 0.05)
-    rng = np.random.default_rng(2)  # noisy: the curves fitted to it wiggle by millimetres
-    curves = extract_curves(laser.scan(a, rng))
-    points = laser.scan(b, rng).points()
-    guess = Pose(0.6, 0.05, 0.08)  # 0.2 m too far along, 5 cm and 0.03 rad off across
-    got = register(points, point_normals(np.ascontiguousarray(points)), CurveIndex(curves), guess)
-    assert got is not None
-    pose, info = got
-    assert pose.x == pytest.approx(guess.x, abs=1e-3)  # along: the guess, not b (0.2 m back)
-    assert pose.y == pytest.approx(b.y, abs=0.005) and pose.theta == pytest.approx(
-        b.theta, abs=0.002
-    )
-    lam, V = np.linalg.eigh(info)  # edge frame: x along the robot at `pose`, θ in rad (≈ m)
-    weakest = V[:, 0]
-    c, s = np.cos(pose.theta), np.sin(pose.theta)
-    assert abs(weakest @ [c, -s, 0.0]) > 0.99  # the weakest direction is along the corridor...
-    assert lam[0] < 1e-6 * lam[-1]  # ...and holds nothing (the curves' wiggle gave ~1e-5)
 
 
 def test_a_sparse_view_registers_onto_a_rich_one_either_way_round(office) -> None:  # noqa: ANN001

@@ -27,13 +27,7 @@ A registration of keyframe j on keyframe i: j's laser points against the B-splin
 to i's own scan (the localizer's `refine`, from the online relative pose), kept when at least
 REGISTRATION_MIN_INLIERS points and REGISTRATION_MIN_SHARE of j's points lie on them and it moved
 the relative pose less than REGISTRATION_MAX_MOVE; its information is the refinement's normal
-matrix JᵀWJ over REGISTRATION_SIGMA_M², restricted to the directions the refinement observed
-(`refine.observed_information`: a corridor constrains across, not along, itself). Along the
-others the registered pose is the online guess it started from, and its share of JᵀWJ (a few
-equivalent points of curve-fit wiggle) would have tied the graph to the online drift there: the
-registrations' result followed their guess with a slope of 0.9 in heading (curves seed 5, 400
-edges from a guess at the truth and at the online pose), and the closed map was turned 0.018 rad
-about the start (keyframe RMSE 0.171 m; restricted, 0.104 m).
+matrix JᵀWJ over REGISTRATION_SIGMA_M² (so a corridor constrains across, not along, itself).
 Every pair is registered both ways, each holding registration an edge of half the information
 (the two share the same two scans' noise): a curve fitted to one noisy scan is biased (a far
 wall's 1 % range noise, a short run's curvature), and one way only carries that fit's bias into
@@ -60,7 +54,7 @@ from bsplam.backend.pose_graph import Edge, component_anchors, optimize
 from bsplam.geometry.curve import Curve
 from bsplam.geometry.se2 import Pose, wrap_angle
 from bsplam.localization.curve_index import CurveIndex
-from bsplam.localization.refine import observed_information, point_normals, refine
+from bsplam.localization.refine import point_normals, refine
 from bsplam.mapping.curvemap import CurveMap
 from bsplam.scan import Scan
 
@@ -170,7 +164,7 @@ def register(
         return None
     c, s = math.cos(res.pose.theta), math.sin(res.pose.theta)
     G = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])  # z-frame error → parameters
-    info = G.T @ observed_information(res) @ G / REGISTRATION_SIGMA_M**2
+    info = G.T @ res.hessian @ G / REGISTRATION_SIGMA_M**2
     info = 0.5 * (info + info.T) + 1e-9 * np.eye(3)  # positive definite for the Cholesky
     return res.pose, info
 

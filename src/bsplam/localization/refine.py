@@ -75,7 +75,6 @@ REPASS_MOVE = (0.05, 0.02)  # [m, rad] a pass that moved the pose more than this
 MAX_PASSES = 3
 
 _SCALE = np.array([1.0, 1.0, ROTATION_SCALE])
-_SCALE2 = np.outer(_SCALE, _SCALE)
 
 
 class Refinement(NamedTuple):
@@ -332,14 +331,6 @@ def eigen_analysis(
     ~4× the LAPACK call it wraps."""
     lam, V = _scaled_eigh(np.ascontiguousarray(H, dtype=float), _SCALE)
     return lam, V, lam >= max(threshold, ratio * lam[-1])
-
-
-def observed_information(ref: Refinement) -> np.ndarray:
-    """The refinement's JᵀWJ (pose coordinates: x, y [m], θ [rad]; equivalent points) restricted
-    to its observable eigen-directions, zero along the others: along those the pose is the prior
-    it was given, not a measurement."""
-    V = ref.eigenvectors[:, ref.observable]
-    return ((V * ref.eigenvalues[ref.observable]) @ V.T) * _SCALE2
 
 
 def project_onto_observable(
