@@ -1,7 +1,8 @@
 """Where the scripted drive of issue 3 (tests/localization/test_drive.py) loses its accuracy.
 
 The test's route, controls, seeds and map cadence, driven with the same localizer and curve map;
-per seed it reports the position RMSE over both laps, over lap 1 (the map is being built) and
+per seed it reports the position RMSE over both laps, the same after the loop closure at the end
+(the keyframe pose graph over the map updates, as `bsplam run` closes its map), over lap 1 (the map is being built) and
 lap 2 (it localizes in lap 1's map), dead reckoning's RMSE, lap 1's heading error RMS, the
 heading jitter of single corrections (step-to-step differences on the straight legs / √2: the
 part of a correction's error that is new each scan), and the position RMSE per leg of lap 1.
@@ -65,8 +66,8 @@ def rmse(e: np.ndarray) -> float:
     return math.sqrt(float(np.mean(e**2)))
 
 
-def summary(rows: np.ndarray, lap_steps: int) -> dict:
-    """The figures of the module doc from one drive's per-step rows."""
+def summary(rows: np.ndarray, closed: np.ndarray, lap_steps: int) -> dict:
+    """The figures of the module doc from one drive's per-step rows, online and loop-closed."""
     true, est, odom, v = rows[:, 0:3], rows[:, 3:6], rows[:, 6:9], rows[:, 9]
     err = np.hypot(*(est[:, :2] - true[:, :2]).T)
     dth = np.asarray(wrap_angle(est[:, 2] - true[:, 2]))
@@ -81,6 +82,7 @@ def summary(rows: np.ndarray, lap_steps: int) -> dict:
             start = None
     return {
         "rmse": rmse(err),
+        "closed": rmse(np.hypot(*(closed[:, 3:5] - true[:, :2]).T)),
         "lap1": rmse(err[lap1]),
         "lap2": rmse(err[lap_steps:]),
         "odom": rmse(np.hypot(*(odom[:, :2] - true[:, :2]).T)),
@@ -100,15 +102,16 @@ def main() -> None:
     route = _route()
     world = noisy_world(args.laser_noise, args.odom_noise)
     print(
-        "seed  rmse   lap1   lap2   odom  | lap-1 heading rms, jitter [mrad] | lap-1 legs: "
+        "seed  rmse  closed  lap1   lap2   odom  | lap-1 heading rms, jitter [mrad] | lap-1 legs: "
         + ", ".join(LEG_NAMES)
     )
     for seed in args.seeds:
-        rows, _ = route.drive(world, seed, args.oracle_map)
-        s = summary(rows, 1 + len(route.scripted_controls(route.WEST_LOOP)))
+        rows, _, keyframes = route.drive(world, seed, args.oracle_map)
+        closed = route.loop_closed(rows, keyframes)
+        s = summary(rows, closed, 1 + len(route.scripted_controls(route.WEST_LOOP)))
         legs = " ".join(f"{x:.3f}" for x in s["legs"])
         print(
-            f"{seed:4d}  {s['rmse']:.3f}  {s['lap1']:.3f}  {s['lap2']:.3f}  {s['odom']:.2f}  |"
+            f"{seed:4d}  {s['rmse']:.3f}  {s['closed']:.3f}  {s['lap1']:.3f}  {s['lap2']:.3f}  {s['odom']:.2f}  |"
             f"  {s['heading_lap1_mrad']:5.2f}  {s['jitter_mrad']:4.2f}  |  {legs}",
             flush=True,
         )
