@@ -116,6 +116,13 @@ def replay(
     odometry_only: Annotated[
         bool, typer.Option("--odometry-only", help="Localization off: dead reckoning.")
     ] = False,
+    loop_closure: Annotated[
+        bool,
+        typer.Option(
+            "--loop-closure",
+            help="The keyframe pose graph at the end, as `bsplam run` (off: see the README).",
+        ),
+    ] = False,
 ) -> None:
     """Localization and mapping on a recorded CARMEN log (no exploration)."""
     from rich.console import Console
@@ -133,7 +140,12 @@ def replay(
     from bsplam.pipeline.replay import replay as run_replay
     from bsplam.progress import progress_reporter
 
-    options = ReplayOptions(relations=relations, max_scans=max_scans, odometry_only=odometry_only)
+    options = ReplayOptions(
+        relations=relations,
+        max_scans=max_scans,
+        odometry_only=odometry_only,
+        loop_closure=loop_closure,
+    )
     check_inputs(log, options)
     out_dir = prepare_out_dir(out if out is not None else default_out_dir(log))
     with progress_reporter(f"bsplam replay {log.name}", unit="scans") as update:
@@ -165,6 +177,7 @@ def replay(
     )
     for key, label in (
         ("relations", "relation error"),
+        ("online_relations", "before the loop closure"),
         ("odometry_relations", "odometry relation error"),
     ):
         block = m.get(key)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import os
@@ -16,6 +17,7 @@ from bsplam.errors import InputError
 from bsplam.geometry.se2 import Pose
 from bsplam.io.carmen import CarmenLog
 from bsplam.io.outputs import TMP_PREFIX, read_curves, read_occupancy_map, read_tum
+from bsplam.io.worldfile import load_world
 from bsplam.pipeline.interrupts import deferred_interrupts
 from bsplam.pipeline.replay import (
     ReplayOptions,
@@ -24,11 +26,15 @@ from bsplam.pipeline.replay import (
     replay_metrics,
     write_outputs,
 )
+from bsplam.sim.laser import Laser
+from bsplam.sim.params import STEP_S
+from bsplam.sim.robot import SimRobot
 
 LOGS = Path(__file__).parents[1] / "data" / "logs"
 INTEL = LOGS / "intel_head.clf"
 MIT = LOGS / "mit_head.clf.gz"
 CLINIC = LOGS / "clinic_head.clf.bz2"
+DRIVE_TEST = Path(__file__).parents[1] / "localization" / "test_drive.py"
 
 
 def _odometry_relations(path: Path, tmp_path: Path, pairs) -> Path:
@@ -108,6 +114,7 @@ def test_interrupt_keeps_what_was_done(tmp_path):
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert m["interrupted"] is True and m["scans_used"] == 4
     assert len(read_tum(tmp_path / "trajectory_est.tum")[1]) == 4
+    assert r.online_est is None and "loop_closure" not in m  # the online estimate, not closed
 
 
 def test_default_out_dir():
@@ -247,3 +254,72 @@ def test_cli_interrupt_before_the_first_scan_writes_nothing(tmp_path, monkeypatc
     code, _, err = _cli(monkeypatch, capsys, tmp_path, "replay", str(MIT), "--out", "o")
     assert code == 130 and "interrupted" in err
     assert not (tmp_path / "o" / "metrics.json").exists()
+
+
+def _simulated_log(path: Path, seed: int) -> np.ndarray:
+    """A ROBOTLASER1 log (laser at the robot's centre) of the simulated robot driving one lap of
+    lirmm's west loop (tests/localization/test_drive.py's route and controls) back to its start;
+    the true poses (start frame), one per scan."""
+    spec = importlib.util.spec_from_file_location("test_drive", DRIVE_TEST)
+    route = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(route)
+    world = load_world("lirmm")
+    robot_ss, laser_ss = np.random.SeedSequence(seed).spawn(2)
+    robot = SimRobot(world, np.random.default_rng(robot_ss))
+    laser = Laser(world)
+    laser_rng = np.random.default_rng(laser_ss)
+    lines, truth = [], []
+    for k, (v, w) in enumerate([(0.0, 0.0), *route.scripted_controls(route.WEST_LOOP)]):
+        if k:
+            robot.step(v, w)
+        s = laser.scan(robot.true_pose, laser_rng)
+        o = robot.odom_pose
+        n = len(s.ranges)
+        t = f"{1000.0 + k * STEP_S:.6f}"
+        pose = [repr(float(x)) for x in (o.x, o.y, o.theta)]
+        lines.append(
+            " ".join(
+                ["ROBOTLASER1", "0", repr(s.angle_min), repr(s.angle_increment * (n - 1))]
+                + [repr(s.angle_increment), repr(s.range_max), "0.01", "0", str(n)]
+                + [repr(float(r)) for r in s.ranges]
+                + ["0", *pose, *pose, "0", "0", "0", "0", "0", t, "sim", t]
+            )
+        )
+        truth.append(world.start.between(robot.true_pose).as_array())
+    path.write_text("\n".join(lines) + "\n")
+    return np.array(truth)
+
+
+def test_loop_closure_corrects_a_lap_back_to_the_start(tmp_path):
+    """A simulated lap whose end sees its start again: the keyframe pose graph at the end brings
+    the trajectory closer to the truth than the online estimate, and the map is rebuilt at the
+    corrected poses; relations scored against the truth show both."""
+    log = tmp_path / "lap.clf"
+    truth = _simulated_log(log, seed=2)
+    pairs = [(i, i + 50) for i in range(0, len(truth) - 50, 25)] + [(0, len(truth) - 1)]
+    rel = tmp_path / "lap.relations"
+    t = 1000.0 + STEP_S * np.arange(len(truth))
+    rel.write_text(
+        "".join(
+            f"{t[i]:.6f} {t[j]:.6f} {d.x} {d.y} 0 0 0 {d.theta}\n"
+            for i, j in pairs
+            for d in [Pose(*truth[i]).between(Pose(*truth[j]))]
+        )
+    )
+    r = replay(log, ReplayOptions(relations=rel, loop_closure=True))
+    m = replay_metrics(r)
+    err_closed = np.hypot(*(r.est[:, :2] - truth[:, :2]).T)
+    err_online = np.hypot(*(r.online_est[:, :2] - truth[:, :2]).T)
+    rmse = lambda e: math.sqrt(float(np.mean(e**2)))  # noqa: E731
+    assert rmse(err_closed) < rmse(err_online)
+    assert rmse(err_closed) <= 0.05
+    lc = m["loop_closure"]
+    assert lc["keyframes"] == m["keyframes"] and lc["loop_edges"] > 0
+    assert m["relations"]["count"] == m["online_relations"]["count"] == len(pairs)
+    closed, online = (
+        m[k]["translational_error_m"]["mean"] for k in ("relations", "online_relations")
+    )
+    assert closed < online
+    off = replay(log, ReplayOptions())  # the default: the online estimate
+    np.testing.assert_array_equal(off.est, r.online_est)
+    assert off.online_est is None and "loop_closure" not in replay_metrics(off)

@@ -126,6 +126,18 @@ class LoopClosure:
     loop_edges_kept: int  # loop edges the robust optimisation did not down-weight below 1/2
     iterations: int
 
+    def summary(self, keyframes: int) -> dict:
+        """metrics.json's `loop_closure` block: the graph's `keyframes`, edges and iterations."""
+        return {
+            "keyframes": keyframes,
+            "odometry_scale": self.odometry_scale,
+            "odometry_edges": self.odometry_edges,
+            "sequential_edges": self.sequential_edges,
+            "loop_edges": self.loop_edges,
+            "loop_edges_kept": self.loop_edges_kept,
+            "iterations": self.iterations,
+        }
+
 
 def odometry_edge(i: int, j: int, a: Pose, b: Pose, scale: float = 1.0) -> Edge:
     """The dead-reckoning increment a → b, its translation times `scale`, as an edge; variance
@@ -262,7 +274,7 @@ def keyframe_graph(keyframes: Sequence[Keyframe]) -> KeyframeGraph:
 
     @lru_cache(maxsize=INDEX_CACHE)
     def index(i: int) -> CurveIndex:
-        return CurveIndex(keyframes[i].curves)
+        return CurveIndex(keyframes[i].curves, whole=True)
 
     def registration_edges(i: int, j: int, both_ways: bool = False) -> list[Edge]:
         d = abs(travel[j] - travel[i])

@@ -153,21 +153,31 @@ def bucket(points: np.ndarray, center: np.ndarray, half: float, cell: float) -> 
 
 
 class PointGrid:
-    """Fixed points (K, 2) for nearest queries, bucketed over a window around the last queries."""
+    """Fixed points (K, 2) for nearest queries, bucketed over a window around the last queries;
+    `whole`: over one window holding all of them, for any query (a few points, say one scan's,
+    queried from afar: a window sized by a long-range query disc would be mostly empty cells,
+    ~9 MB for a 50 m disc at 0.1 m cells)."""
 
-    def __init__(self, points: np.ndarray, cell: float) -> None:
+    def __init__(self, points: np.ndarray, cell: float, whole: bool = False) -> None:
         self.points = points
         self.cell = cell
+        self.whole = whole
         self._window: tuple[np.ndarray, float, Window] | None = None  # (centre, half size, ...)
 
     def window(self, center: np.ndarray, radius: float) -> Window:
         """The bucketed window holding the disc (`center` (2,), `radius` [m]); the last one while
-        it does, else one reaching WINDOW_MARGIN beyond the disc."""
+        it does, else one reaching WINDOW_MARGIN beyond the disc (`whole`: every point's, once)."""
         w = self._window
         if w is None or max(abs(center[0] - w[0][0]), abs(center[1] - w[0][1])) + radius > w[1]:
-            half = radius + WINDOW_MARGIN
-            c = np.array(center, float)
-            self._window = (c, half, bucket(self.points, c, half, self.cell))
+            if self.whole and len(self.points):
+                x0, y0, x1, y1 = bounding_box(self.points)
+                c = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1)])
+                half = 0.5 * max(x1 - x0, y1 - y0) + self.cell
+                self._window = (c, math.inf, bucket(self.points, c, half, self.cell))
+            else:
+                half = radius + WINDOW_MARGIN
+                c = np.array(center, float)
+                self._window = (c, half, bucket(self.points, c, half, self.cell))
         return self._window[2]
 
     def nearest(self, P: np.ndarray, gate: float) -> np.ndarray:

@@ -55,7 +55,8 @@ class CurveIndex:
     trusted to stop a wall there (a short map curve flagged real at a cut would hold the pose
     back); along a wall, associated real ends pin the pose instead (refinement anchors).
     `reuse`: an index of an earlier version of the map whose samples of the very same curve
-    objects are taken over instead of recomputed.
+    objects are taken over instead of recomputed. `whole`: the samples bucketed once over their
+    own extent (`PointGrid`'s), for a few curves queried from afar (a keyframe's).
 
     The samples are bucketed in a grid over a window around where the queries are (`grid`,
     `point_grid.PointGrid`), not over the whole map.
@@ -67,6 +68,7 @@ class CurveIndex:
         spacing: float = SAMPLE_SPACING,
         cell: float = CELL,
         reuse: CurveIndex | None = None,
+        whole: bool = False,
     ) -> None:
         self.curves = tuple(curves)
         old = reuse._per_curve if reuse is not None and reuse._spacing == spacing else {}
@@ -83,7 +85,7 @@ class CurveIndex:
             self.normals = np.concatenate([q[2] for q in parts])
         else:
             self.points, self.normals = np.zeros((0, 2)), np.zeros((0, 2))
-        self._grid = PointGrid(self.points, cell)
+        self._grid = PointGrid(self.points, cell, whole)
         self._sorted: tuple[Window, np.ndarray] | None = None  # a window and its normals
 
     def __len__(self) -> int:

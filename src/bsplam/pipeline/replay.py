@@ -5,8 +5,15 @@ The log dictates the motion. The data of one scan flows one way, each arrow in o
     log record → odometry increment (`_predict`) → B-spline curves (`_features`) →
     estimated pose (`_localize`) → curve map, at keyframes (`_update_curve_map`) →
     occupancy grid (`_map`) → records (`_record`).
-`replay()` reads the log lazily and feeds the replayer; `write_outputs()` writes DIR (CONTRACT §5
-names, ipc timestamps in the TUM files); `replay_metrics()` is metrics.json.
+`replay()` reads the log lazily and feeds the replayer; with `loop_closure` the keyframe pose graph
+(`backend.loop_closure`, as `bsplam run` closes its map) then corrects the trajectory and the curve
+map, and a second pass over the log redraws the occupancy grid at the corrected poses. Off by
+default: on Intel it brought the relation error from 0.047 to 0.020 m, but on MIT CSAIL it moved
+the keyframes 20 m RMS and bent the map (that log's odometry jumps between keyframes: increments up
+to 2.8e5 χ² from the online estimate's, in the odometry model's information; simulated runs
+stay ≤ 210), and nothing yet tells such a log from a good one.
+`write_outputs()` writes DIR (CONTRACT §5 names, ipc timestamps in the TUM files);
+`replay_metrics()` is metrics.json.
 
 Every trajectory is in the start frame: the robot's first odometry pose is the origin.
 """
@@ -23,6 +30,12 @@ from pathlib import Path
 
 import numpy as np
 
+from bsplam.backend.loop_closure import (
+    Keyframe,
+    close_loops,
+    corrected_trajectory,
+    rebuild_map,
+)
 from bsplam.errors import InputError
 from bsplam.geometry.curve import Curve
 from bsplam.geometry.se2 import Pose
@@ -76,6 +89,7 @@ class ReplayOptions:
     max_scans: int | None = None  # stop after this many scans
     odometry_only: bool = False  # localization off: the estimate is dead reckoning
     map_resolution: float = RESOLUTION  # [m] occupancy cells
+    loop_closure: bool = False  # the keyframe pose graph at the end (module doc: why off)
 
 
 @dataclass
@@ -95,6 +109,8 @@ class ReplayResult:
     interrupted: bool
     relations: RelationErrors | None = None
     odometry_relations: RelationErrors | None = None
+    online_est: np.ndarray | None = None  # (T, 3) `est` before the loop closure (None: not closed)
+    online_relations: RelationErrors | None = None
     diagnostics: list[tuple] = field(default_factory=list)  # DIAGNOSTIC_COLUMNS rows
     extra: dict = field(default_factory=dict)
 
@@ -110,7 +126,7 @@ class Replayer:
         self.origin: Pose | None = None  # first odometry pose: the start frame's origin
         self.last_odom: Pose | None = None
         self.last_keyframe: Pose | None = None
-        self.keyframes = 0
+        self.keyframes: list[Keyframe] = []  # the map updates, for the loop closure
         self.status: Counter[str] = Counter()
         self.diagnostics: list[tuple] = []  # one DIAGNOSTIC_COLUMNS row per localized scan
         self.times: list[float] = []
@@ -126,7 +142,7 @@ class Replayer:
         delta = self._predict(rec)
         observed = self._features(rec)
         quality = self._localize(delta, rec, observed)
-        self._update_curve_map(observed, quality)
+        self._update_curve_map(observed, quality, rec)
         self._map(rec)
         self._record(rec)
 
@@ -160,7 +176,9 @@ class Replayer:
         )  # fmt: skip
         return q
 
-    def _update_curve_map(self, observed: list[Curve], quality: FitQuality | None) -> None:
+    def _update_curve_map(
+        self, observed: list[Curve], quality: FitQuality | None, rec: LogRecord
+    ) -> None:
         """Integrate the scan's curves at keyframes (KEYFRAME_DISTANCE / KEYFRAME_ANGLE apart),
         unless the correction failed on a map in view (then the pose is only a prediction)."""
         if quality is None or quality.status in _NO_INTEGRATION:
@@ -175,7 +193,8 @@ class Replayer:
                 return
         self.curve_map.integrate([c.transformed(pose) for c in observed])
         self.last_keyframe = pose
-        self.keyframes += 1
+        odom = self.origin.between(rec.odom_pose)
+        self.keyframes.append(Keyframe(len(self.times), pose, odom, rec.scan, 0, tuple(observed)))
 
     def _map(self, rec: LogRecord) -> None:
         self.grid.add_scan(self.pose, rec.scan)
@@ -203,7 +222,8 @@ def check_inputs(log_path: str | Path, options: ReplayOptions) -> CarmenLog:
 def replay(
     log_path: str | Path, options: ReplayOptions, progress: ProgressCallback | None = None
 ) -> ReplayResult:
-    """Replay the log; Ctrl-C or SIGTERM stops it early with what was done (`interrupted`)."""
+    """Replay the log; Ctrl-C or SIGTERM stops it early with what was done (`interrupted`: the
+    online estimate, not loop-closed)."""
     log = check_inputs(log_path, options)
     relations = read_relations(options.relations) if options.relations else None
     system = Replayer(options)
@@ -232,11 +252,35 @@ def replay(
         raise KeyboardInterrupt  # stopped before the first scan: nothing to write
     with deferred_interrupts() as came:  # a signal now would lose every scan done
         result = _result(system, log, options, scan_ms, time.perf_counter() - t_start, interrupted)
+        if options.loop_closure and not interrupted and len(system.keyframes) >= 2:
+            _close_loops(result, system.keyframes, log)
         if relations is not None:
             result.relations = relation_errors(result.times, result.est, relations)
             result.odometry_relations = relation_errors(result.times, result.odom, relations)
+            if result.online_est is not None:
+                result.online_relations = relation_errors(
+                    result.times, result.online_est, relations
+                )
     result.interrupted |= bool(came)
     return result
+
+
+def _close_loops(result: ReplayResult, keyframes: list[Keyframe], log: CarmenLog) -> None:
+    """Beyond the paper, as `bsplam run` does at its end: the keyframe pose graph over the map
+    updates (`backend.loop_closure`); the trajectory, curve map and occupancy grid of `result`
+    replaced by the corrected ones (the grid redrawn in a second pass over the log's scans), the
+    online trajectory kept beside them, and what the graph did in `extra`."""
+    closed = close_loops(keyframes)
+    result.online_est = result.est
+    result.est = corrected_trajectory(
+        result.est, np.zeros(len(result.est), dtype=int), keyframes, closed.poses
+    )
+    result.curves = list(rebuild_map(keyframes, closed.poses).curves)
+    grid = OccupancyGridBuilder(result.options.map_resolution)
+    for pose, rec in zip(result.est, islice(log, len(result.est)), strict=True):
+        grid.add_scan(Pose(*pose), rec.scan)
+    result.grid = grid.grid()
+    result.extra["loop_closure"] = closed.summary(len(keyframes))
 
 
 def _result(
@@ -263,7 +307,7 @@ def _result(
         diagnostics=system.diagnostics,
         extra={
             "odometry_only": options.odometry_only,
-            "keyframes": system.keyframes,
+            "keyframes": len(system.keyframes),
             "localization": dict(sorted(system.status.items())),
         },
     )
@@ -299,6 +343,8 @@ def replay_metrics(r: ReplayResult) -> dict:
     if r.relations is not None:
         out["relations"] = _relations_block(r.relations)
         out["odometry_relations"] = _relations_block(r.odometry_relations)
+        if r.online_relations is not None:
+            out["online_relations"] = _relations_block(r.online_relations)
     return out
 
 

@@ -614,13 +614,7 @@ class SplamRun:
             "online_ate_rmse_m": ate_rmse(est, gt_arr, scored),
             "online_map_error_m": map_error(curves, self.world.start, self.world),
             "loop_closure": {
-                "keyframes": len(kfs),
-                "odometry_scale": closed.odometry_scale,
-                "odometry_edges": closed.odometry_edges,
-                "sequential_edges": closed.sequential_edges,
-                "loop_edges": closed.loop_edges,
-                "loop_edges_kept": closed.loop_edges_kept,
-                "iterations": closed.iterations,
+                **closed.summary(len(kfs)),
                 "during_run": list(self.closures),  # steps of the closures before the end
             },
         }
