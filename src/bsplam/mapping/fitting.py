@@ -19,7 +19,13 @@ import numpy as np
 
 from bsplam.geometry.curve import Curve
 from bsplam.geometry.se2 import Pose
-from bsplam.mapping.segmentation import EndKind, Run, SegmentationParams, segment_scan
+from bsplam.mapping.segmentation import (
+    REAL_ENDS,
+    EndKind,
+    Run,
+    SegmentationParams,
+    segment_arrays,
+)
 from bsplam.scan import Scan
 
 DEGREE = 3  # cubic: C² curves, the paper's B-spline features
@@ -345,6 +351,17 @@ def _fit_ordered(pts: np.ndarray, sigma: np.ndarray, knot_spacing: float):  # no
     return fit_spline(chord_parameters(pts), pts, sigma, knot_spacing)
 
 
+@numba.njit(cache=True)
+def _fit_runs(points, sigma, offsets, knot_spacing):  # noqa: ANN001,ANN202 - compiled arrays
+    """(knots, control points) of each run q, rows offsets[q]:offsets[q + 1] of points (K, 2)
+    [m] and sigma (K,) [m]: `_fit_ordered` in one call per scan instead of one per run."""
+    fits = []
+    for q in range(len(offsets) - 1):
+        lo, hi = offsets[q], offsets[q + 1]
+        fits.append(_fit_ordered(points[lo:hi], sigma[lo:hi], knot_spacing))
+    return fits
+
+
 def fit_points(
     points: np.ndarray,
     sigma: np.ndarray | float = 0.01,
@@ -379,14 +396,20 @@ class FitParams:
     # tables (r ≤ 0.5 m in the worlds) pass, a 2 m-radius curved wall does not
 
 
-def _end_tangents(curve: Curve) -> tuple[np.ndarray, np.ndarray]:
-    """Unit tangents at the start and end of a clamped spline: along P_1 - P_0 and P_n - P_(n-1)."""
-    P = curve.control_points
-    t0, t1 = P[1] - P[0], P[-1] - P[-2]
-    return t0 / max(math.hypot(*t0), 1e-12), t1 / max(math.hypot(*t1), 1e-12)
+def _end_tangents(rows: list[list[float]]) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Unit tangents at the start and end of a clamped spline, its control points as `rows` (n
+    [x, y] [m]): along P_1 - P_0 and P_n - P_(n-1) (Python floats: numpy's per-row calls cost ~1 µs
+    each, for the same IEEE operations)."""
+    (x0, y0), (x1, y1) = rows[0], rows[1]
+    (x2, y2), (x3, y3) = rows[-2], rows[-1]
+    ax, ay = x1 - x0, y1 - y0
+    bx, by = x3 - x2, y3 - y2
+    na = max(math.hypot(ax, ay), 1e-12)
+    nb = max(math.hypot(bx, by), 1e-12)
+    return (ax / na, ay / na), (bx / nb, by / nb)
 
 
-def _turn(a: np.ndarray, b: np.ndarray) -> float:
+def _turn(a: tuple[float, float], b: tuple[float, float]) -> float:
     """Signed angle [rad] from direction a to direction b."""
     return math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1])
 
@@ -402,24 +425,45 @@ def end_kinds(
     beam (a silhouette), or where the run is round (`FitParams`): `turn` [rad] and `length` [m]
     default to the curve's own (end tangent to end tangent, end to end along the control polygon)."""
     p = FitParams() if params is None else params
-    t0, t1 = _end_tangents(curve)
+    rows = curve.control_points.tolist()
+    tangents = _end_tangents(rows)
     if turn is None:
-        turn = _turn(t0, t1)
+        turn = _turn(*tangents)
     if length is None:
         length = curve.polygon_length
-    kinds = [run.start_kind, run.end_kind]
+    k0, k1 = _grazing_ends(
+        (run.start_kind, run.end_kind), rows, tangents, run.laser_origin.tolist(), turn, length, p
+    )
+    return EndKind(k0), EndKind(k1)
+
+
+def _grazing_ends(
+    kinds: tuple[int, int],
+    rows: list[list[float]],
+    tangents: tuple[tuple[float, float], tuple[float, float]],
+    origin: list[float],
+    turn: float,
+    length: float,
+    p: FitParams,
+) -> tuple[int, int]:
+    """`end_kinds` of a curve given as its control points' `rows` and end `tangents`, the
+    laser at `origin` [m]: the `EndKind` values `kinds` with OBJECT_END turned GRAZING."""
     bend = abs(turn)
     round_run = bend >= p.round_turn or (
         bend >= p.round_min_turn and length <= p.round_radius_m * bend
     )
-    for e, (end, tan) in enumerate(((curve.control_points[0], t0), (curve.control_points[-1], t1))):
-        if kinds[e] != EndKind.OBJECT_END:
+    sin_grazing = math.sin(p.grazing_angle)
+    out = list(kinds)
+    for e, (end, tan) in enumerate(((rows[0], tangents[0]), (rows[-1], tangents[1]))):
+        if out[e] != EndKind.OBJECT_END:
             continue
-        beam = end - run.laser_origin
-        sin_a = abs(tan[0] * beam[1] - tan[1] * beam[0]) / max(math.hypot(*beam), 1e-9)
-        if round_run or sin_a < math.sin(p.grazing_angle):
-            kinds[e] = EndKind.GRAZING
-    return kinds[0], kinds[1]
+        bx, by = end[0] - origin[0], end[1] - origin[1]
+        if (
+            round_run
+            or abs(tan[0] * by - tan[1] * bx) / max(math.hypot(bx, by), 1e-9) < sin_grazing
+        ):
+            out[e] = EndKind.GRAZING
+    return out[0], out[1]
 
 
 def fit_run(run: Run, params: FitParams | None = None, turn: float | None = None) -> Curve:
@@ -431,15 +475,16 @@ def fit_run(run: Run, params: FitParams | None = None, turn: float | None = None
     return curve.with_ends(k0.is_real, k1.is_real)
 
 
-def _rough_chains(runs: list[Run]) -> list[list[int]]:
-    """Indices of runs grouped into chains joined by rough corners (one surface, split)."""
+def _rough_chains(kinds: list[list[int]], beams: list[list[int]]) -> list[list[int]]:
+    """Indices of runs (their [start, end] kinds and [first, last] beams) grouped into chains
+    joined by rough corners (one surface, split)."""
     chains: list[list[int]] = []
-    for i, r in enumerate(runs):
+    for i, (k, b) in enumerate(zip(kinds, beams)):
         joined = (
             chains
-            and r.start_kind == EndKind.ROUGH_CORNER
-            and runs[chains[-1][-1]].end_kind == EndKind.ROUGH_CORNER
-            and runs[chains[-1][-1]].last_beam + 2 == r.first_beam
+            and k[0] == EndKind.ROUGH_CORNER
+            and kinds[chains[-1][-1]][1] == EndKind.ROUGH_CORNER
+            and beams[chains[-1][-1]][1] + 2 == b[0]
         )
         if joined:
             chains[-1].append(i)
@@ -459,29 +504,37 @@ def extract_curves(
     Runs joined by rough corners are judged round or not together (a tight arc split where it
     could not be told from a corner is still round)."""
     p = FitParams() if fit is None else fit
-    runs = segment_scan(scan, segmentation)
-    curves = [fit_points(r.points, r.sigma, knot_spacing=p.knot_spacing_m) for r in runs]
+    runs = segment_arrays(scan, segmentation)
+    fits = _fit_runs(runs.points, runs.sigma, runs.offsets, p.knot_spacing_m)
+    curves = [Curve(DEGREE, t, P) for t, P in fits]
+    rows = [P.tolist() for _, P in fits]
+    tangents = [_end_tangents(r) for r in rows]
+    turns = [_turn(t0, t1) for t0, t1 in tangents]
+    lengths = [c.polygon_length for c in curves]
+    kinds = runs.kinds.tolist()
+    origin = runs.laser_origin.tolist()
     out: list[Curve] = []
-    for chain in _rough_chains(runs):
+    for chain in _rough_chains(kinds, runs.beams.tolist()):
         turn = 0.0
         length = 0.0
         prev = None
         for i in chain:  # the pieces' own turns and the turns at the joints between them
-            t0, t1 = _end_tangents(curves[i])
-            turn += _turn(t0, t1) + (0.0 if prev is None else _turn(prev, t0))
-            length += curves[i].polygon_length
+            t0, t1 = tangents[i]
+            turn += turns[i] + (0.0 if prev is None else _turn(prev, t0))
+            length += lengths[i]
             prev = t1
         joined = len(chain) > 1
         for i in chain:
-            k0, k1 = end_kinds(
-                runs[i],
-                curves[i],
+            k0, k1 = _grazing_ends(
+                kinds[i],
+                rows[i],
+                tangents[i],
+                origin,
+                turn if joined else turns[i],
+                length if joined else lengths[i],
                 p,
-                turn if joined else None,
-                length if joined else None,
             )
-            c = curves[i]
-            out.append(c.with_ends(k0.is_real, k1.is_real))
+            out.append(curves[i].with_ends(k0 in REAL_ENDS, k1 in REAL_ENDS))
     if pose is None:
         return out
     return [c.transformed(pose) for c in out]

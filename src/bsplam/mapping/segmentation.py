@@ -72,7 +72,10 @@ class EndKind(IntEnum):
 
     @property
     def is_real(self) -> bool:
-        return self in (EndKind.OBJECT_END, EndKind.CORNER)
+        return self in REAL_ENDS
+
+
+REAL_ENDS = frozenset((EndKind.OBJECT_END, EndKind.CORNER))  # the real ends; the rest are cuts
 
 
 @dataclass(frozen=True)
@@ -468,8 +471,40 @@ def _segment(
     return pts[: off[m]], psig[: off[m]], off[: m + 1], beams[:m], kinds[:m]
 
 
+class ScanRuns(NamedTuple):
+    """The runs of one scan as concatenated arrays (`segment_scan` splits them into `Run`s): run q
+    is rows offsets[q]:offsets[q + 1] of points (K, 2) in the robot frame [m] and sigma (K,) [m],
+    with beams[q] its [first, last] beam and kinds[q] its two `EndKind` values; laser_origin (2,)
+    as in `Run`."""
+
+    points: np.ndarray
+    sigma: np.ndarray
+    offsets: np.ndarray
+    beams: np.ndarray
+    kinds: np.ndarray
+    laser_origin: np.ndarray
+
+
 def segment_scan(scan: Scan, params: SegmentationParams | None = None) -> list[Run]:
     """The runs of `scan` worth fitting, in beam order, points in the robot frame."""
+    runs = segment_arrays(scan, params)
+    off = runs.offsets
+    return [
+        Run(
+            runs.points[o0:o1],
+            runs.sigma[o0:o1],
+            int(b[0]),
+            int(b[1]),
+            EndKind(int(k[0])),
+            EndKind(int(k[1])),
+            runs.laser_origin,
+        )
+        for o0, o1, b, k in zip(off[:-1], off[1:], runs.beams, runs.kinds)
+    ]
+
+
+def segment_arrays(scan: Scan, params: SegmentationParams | None = None) -> ScanRuns:
+    """`segment_scan`'s runs without a `Run` per run (what fitting reads of them)."""
     p = SegmentationParams() if params is None else params
     r = np.asarray(scan.ranges, dtype=float)
     a = np.asarray(scan.angles, dtype=float)
@@ -497,15 +532,4 @@ def segment_scan(scan: Scan, params: SegmentationParams | None = None) -> list[R
     if scan.laser_pose != Pose(0.0, 0.0, 0.0):
         pts = scan.laser_pose.transform_points(pts)
     origin = np.array([scan.laser_pose.x, scan.laser_pose.y])
-    return [
-        Run(
-            pts[o0:o1],
-            sig[o0:o1],
-            int(b[0]),
-            int(b[1]),
-            EndKind(int(k[0])),
-            EndKind(int(k[1])),
-            origin,
-        )
-        for o0, o1, b, k in zip(off[:-1], off[1:], beams, kinds)
-    ]
+    return ScanRuns(pts, sig, off, beams, kinds, origin)
