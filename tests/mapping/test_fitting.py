@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mapping_scenes import LASER, Scene, room_with_pillar, scan_of
@@ -12,8 +13,14 @@ from scipy.interpolate import make_lsq_spline
 
 from bsplam.geometry.curve import Curve
 from bsplam.geometry.se2 import Pose
-from bsplam.mapping.fitting import chord_parameters, extract_curves, fit_points, fit_spline
-from bsplam.mapping.segmentation import segment_scan
+from bsplam.mapping.fitting import (
+    chord_parameters,
+    extract_curves,
+    fit_points,
+    fit_run,
+    fit_spline,
+)
+from bsplam.mapping.segmentation import EndKind, segment_scan
 from bsplam.scan import Scan
 
 poses = st.builds(
@@ -77,6 +84,28 @@ def test_curves_of_a_rigidly_moved_scene_are_the_moved_curves(move: Pose, seed: 
     for ca, cb in zip(a, b):
         assert (ca.start_is_end, ca.end_is_end) == (cb.start_is_end, cb.end_is_end)
         np.testing.assert_allclose(ca.sample(0.05), cb.sample(0.05), atol=1e-6)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_scan_curves_are_the_runs_fitted_one_by_one(seed: int) -> None:
+    """extract_curves fits all runs in one compiled call and classifies their ends on Python
+    floats: the same knots, control points and end flags, bit for bit, as `fit_run` of each run
+    (where no rough corner joins runs, which are judged together), and the polygon length it
+    caches is the property's own."""
+    rng = np.random.default_rng(seed)
+    pose = Pose(rng.uniform(-2.0, 2.0), rng.uniform(-1.0, 1.0), rng.uniform(-math.pi, math.pi))
+    scan = scan_of(room_with_pillar(), pose, rng)
+    runs = segment_scan(scan)
+    curves = extract_curves(scan)
+    assert len(curves) == len(runs) > 0
+    for run, curve in zip(runs, curves):
+        alone = fit_run(run)
+        assert np.array_equal(curve.knots, alone.knots)
+        assert np.array_equal(curve.control_points, alone.control_points)
+        if EndKind.ROUGH_CORNER not in (run.start_kind, run.end_kind):
+            assert (curve.start_is_end, curve.end_is_end) == (alone.start_is_end, alone.end_is_end)
+        fresh = Curve(curve.degree, curve.knots, curve.control_points)
+        assert curve.polygon_length == fresh.polygon_length
 
 
 def test_moved_scene_gives_the_same_ranges() -> None:

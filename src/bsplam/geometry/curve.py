@@ -43,6 +43,22 @@ class Curve:
             np.asarray(self.knots, float), np.asarray(self.control_points, float), self.degree
         )
 
+    @classmethod
+    def fitted(
+        cls,
+        degree: int,
+        knots: np.ndarray,
+        control_points: np.ndarray,
+        polygon_length: float,
+        start_is_end: bool = False,
+        end_is_end: bool = False,
+    ) -> Curve:
+        """A new curve whose fitting measured its control polygon already: `polygon_length` [m]
+        must be the property's value, float(polygon_sides(control_points).sum())."""
+        curve = cls(degree, knots, control_points, start_is_end, end_is_end)
+        curve.__dict__["polygon_length"] = polygon_length
+        return curve
+
     @property
     def domain(self) -> tuple[float, float]:
         return float(self.knots[self.degree]), float(self.knots[-self.degree - 1])
@@ -110,7 +126,7 @@ class Curve:
     def polygon_length(self) -> float:
         """Length [m] of the control polygon: an upper bound of the arc length (within ~1 % for
         a fitted run), without the arc-length table."""
-        return float(_segment_lengths(np.ascontiguousarray(self.control_points, dtype=float)).sum())
+        return float(polygon_sides(np.ascontiguousarray(self.control_points, dtype=float)).sum())
 
     def u_at_length(self, s: np.ndarray | float) -> np.ndarray:
         """Parameter(s) at arc length s [m] from the start (clipped to the curve)."""
@@ -196,7 +212,7 @@ class Curve:
 
 
 @numba.njit(cache=True)
-def _segment_lengths(P):  # noqa: ANN001,ANN202 - compiled arrays
+def polygon_sides(P):  # noqa: ANN001,ANN201 - compiled arrays
     """|P_i+1 − P_i| [m] of the (n, 2) polygon's n − 1 sides: np.hypot(*np.diff(P, axis=0).T)
     without its ~15 µs of call overhead (both are libm's hypot)."""
     out = np.empty(max(P.shape[0] - 1, 0))

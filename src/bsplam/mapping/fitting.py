@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from bsplam.geometry.curve import Curve
+from bsplam.geometry.curve import Curve, polygon_sides
 from bsplam.geometry.se2 import Pose
 from bsplam.mapping.segmentation import (
     REAL_ENDS,
@@ -353,12 +353,14 @@ def _fit_ordered(pts: np.ndarray, sigma: np.ndarray, knot_spacing: float):  # no
 
 @numba.njit(cache=True)
 def _fit_runs(points, sigma, offsets, knot_spacing):  # noqa: ANN001,ANN202 - compiled arrays
-    """(knots, control points) of each run q, rows offsets[q]:offsets[q + 1] of points (K, 2)
-    [m] and sigma (K,) [m]: `_fit_ordered` in one call per scan instead of one per run."""
+    """(knots, control points, control polygon sides [m]) of each run q, rows
+    offsets[q]:offsets[q + 1] of points (K, 2) [m] and sigma (K,) [m]: `_fit_ordered` and
+    `polygon_sides` in one call per scan instead of two per run."""
     fits = []
     for q in range(len(offsets) - 1):
         lo, hi = offsets[q], offsets[q + 1]
-        fits.append(_fit_ordered(points[lo:hi], sigma[lo:hi], knot_spacing))
+        t, P = _fit_ordered(points[lo:hi], sigma[lo:hi], knot_spacing)
+        fits.append((t, P, polygon_sides(P)))
     return fits
 
 
@@ -506,11 +508,10 @@ def extract_curves(
     p = FitParams() if fit is None else fit
     runs = segment_arrays(scan, segmentation)
     fits = _fit_runs(runs.points, runs.sigma, runs.offsets, p.knot_spacing_m)
-    curves = [Curve(DEGREE, t, P) for t, P in fits]
-    rows = [P.tolist() for _, P in fits]
+    rows = [P.tolist() for _, P, _ in fits]
     tangents = [_end_tangents(r) for r in rows]
     turns = [_turn(t0, t1) for t0, t1 in tangents]
-    lengths = [c.polygon_length for c in curves]
+    lengths = [float(sides.sum()) for _, _, sides in fits]  # as Curve.polygon_length sums them
     kinds = runs.kinds.tolist()
     origin = runs.laser_origin.tolist()
     out: list[Curve] = []
@@ -534,7 +535,8 @@ def extract_curves(
                 length if joined else lengths[i],
                 p,
             )
-            out.append(curves[i].with_ends(k0 in REAL_ENDS, k1 in REAL_ENDS))
+            t, P, _ = fits[i]
+            out.append(Curve.fitted(DEGREE, t, P, lengths[i], k0 in REAL_ENDS, k1 in REAL_ENDS))
     if pose is None:
         return out
     return [c.transformed(pose) for c in out]
