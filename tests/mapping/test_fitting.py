@@ -14,11 +14,15 @@ from scipy.interpolate import make_lsq_spline
 from bsplam.geometry.curve import Curve
 from bsplam.geometry.se2 import Pose
 from bsplam.mapping.fitting import (
+    DEGREE,
+    _basis_rows,
+    _residuals,
     chord_parameters,
     extract_curves,
     fit_points,
     fit_run,
     fit_spline,
+    spline_points,
 )
 from bsplam.mapping.segmentation import EndKind, segment_scan
 from bsplam.scan import Scan
@@ -45,6 +49,20 @@ def test_least_squares_matches_scipy() -> None:
     t, P = fit_spline(u, pts, sigma, 0.5)
     ref = make_lsq_spline(u, pts, t, k=3, w=1.0 / sigma)
     np.testing.assert_allclose(P, ref.c, atol=1e-9)
+
+
+@pytest.mark.parametrize("n_spans", [1, 2, 5])
+def test_residuals_from_shared_basis_rows_are_the_evaluated_ones(n_spans: int) -> None:
+    """The refinement reuses the solve's basis rows for its residuals: the same sums, bit for
+    bit, as evaluating the spline afresh at the parameters."""
+    rng = np.random.default_rng(n_spans)
+    pts = _noisy_arc(rng)
+    u = chord_parameters(pts)
+    inner = np.sort(rng.uniform(u[0], u[-1], n_spans - 1))
+    t = np.concatenate([np.full(DEGREE + 1, u[0]), inner, np.full(DEGREE + 1, u[-1])])
+    P = rng.normal(size=(len(t) - DEGREE - 1, 2))
+    span, N = _basis_rows(t, u)
+    assert np.array_equal(_residuals(span, N, P, pts), spline_points(t, P, u) - pts)
 
 
 @settings(max_examples=40, deadline=None)

@@ -69,24 +69,48 @@ def _spans(t: np.ndarray, u: np.ndarray, p: int) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _solve(t: np.ndarray, u: np.ndarray, pts: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Control points (nc, 2) of the weighted least-squares cubic on knots t (normal equations)."""
-    nc = len(t) - DEGREE - 1
+def _basis_rows(t: np.ndarray, u: np.ndarray):  # noqa: ANN202
+    """Knot span (n,) of each parameter and its DEGREE + 1 non-zero basis functions (n, DEGREE + 1)
+    on knots t: what the solve and the residuals of one knot vector share."""
+    span = _spans(t, u, DEGREE)
+    N = np.empty((len(u), DEGREE + 1))
+    work = np.empty((2, DEGREE + 1))
+    for i in range(len(u)):
+        _basis(t, span[i], u[i], DEGREE, N[i], work)
+    return span, N
+
+
+@numba.njit(cache=True)
+def _solve(nc: int, span: np.ndarray, N: np.ndarray, pts: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Control points (nc, 2) of the weighted least-squares cubic with these basis rows
+    (`_basis_rows`; normal equations)."""
     A = np.zeros((nc, nc))
     b = np.zeros((nc, 2))
-    N = np.empty(DEGREE + 1)
-    work = np.empty((2, DEGREE + 1))
-    span = _spans(t, u, DEGREE)
-    for i in range(len(u)):
-        _basis(t, span[i], u[i], DEGREE, N, work)
+    for i in range(len(span)):
         w2 = w[i] * w[i]
         j0 = span[i] - DEGREE
         for a in range(DEGREE + 1):
-            b[j0 + a, 0] += w2 * N[a] * pts[i, 0]
-            b[j0 + a, 1] += w2 * N[a] * pts[i, 1]
+            b[j0 + a, 0] += w2 * N[i, a] * pts[i, 0]
+            b[j0 + a, 1] += w2 * N[i, a] * pts[i, 1]
             for c in range(DEGREE + 1):
-                A[j0 + a, j0 + c] += w2 * N[a] * N[c]
+                A[j0 + a, j0 + c] += w2 * N[i, a] * N[i, c]
     return np.linalg.solve(A, b)
+
+
+@numba.njit(cache=True)
+def _residuals(span: np.ndarray, N: np.ndarray, P: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """C(u_i) - p_i (n, 2) [m] of the cubic with control points P, summed as `_evaluate` does."""
+    res = np.empty((len(span), 2))
+    for i in range(len(span)):
+        j0 = span[i] - DEGREE
+        x = 0.0
+        y = 0.0
+        for a in range(DEGREE + 1):
+            x += N[i, a] * P[j0 + a, 0]
+            y += N[i, a] * P[j0 + a, 1]
+        res[i, 0] = x - pts[i, 0]
+        res[i, 1] = y - pts[i, 1]
+    return res
 
 
 @numba.njit(cache=True)
@@ -311,9 +335,10 @@ def fit_spline(
     w = 1.0 / sigma
     length = u[-1] - u[0]
     t = _initial_knots(u, int(round(length / knot_spacing)))
-    P = _solve(t, u, pts, w)
+    span, N = _basis_rows(t, u)
+    P = _solve(len(t) - DEGREE - 1, span, N, pts, w)
     for _ in range(REFINE_ROUNDS):
-        res = _evaluate(t, P, DEGREE, u) - pts
+        res = _residuals(span, N, P, pts)
         breaks = t[DEGREE : len(t) - DEGREE]
         ns = len(breaks) - 1
         chi2 = np.zeros(ns)
@@ -340,7 +365,8 @@ def fit_spline(
         if n_new == 0:
             break
         t = np.sort(np.concatenate((t, new[:n_new])))
-        P = _solve(t, u, pts, w)
+        span, N = _basis_rows(t, u)
+        P = _solve(len(t) - DEGREE - 1, span, N, pts, w)
     if len(t) == 2 * (DEGREE + 1):
         P = _simplest_single_span(u, pts, w)
     return t, P
