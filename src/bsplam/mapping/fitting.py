@@ -268,32 +268,33 @@ def _initial_knots(u: np.ndarray, n_spans: int) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _bezier_fit(t: np.ndarray, pts: np.ndarray, w: np.ndarray, d: int):  # noqa: ANN202
-    """Weighted least-squares Bézier curve of degree d on t in [0, 1]: control points (d+1, 2),
-    elevated to the cubic's 4 (exactly the same curve), and its χ²."""
+def _bezier_fit(powers: np.ndarray, pts: np.ndarray, w: np.ndarray, d: int):  # noqa: ANN202
+    """Weighted least-squares Bézier curve of degree d on parameters t_i in [0, 1], `powers`
+    (n, 2, DEGREE + 1) their t_i ** j and (1 - t_i) ** j: control points (d+1, 2), elevated to the
+    cubic's 4 (exactly the same curve), and its χ²."""
+    n = len(powers)
     A = np.zeros((d + 1, d + 1))
     b = np.zeros((d + 1, 2))
-    B = np.empty(d + 1)
+    B = np.empty((n, d + 1))  # Bernstein polynomials, kept for the χ²
     binom = np.array([1.0, float(d), d * (d - 1) / 2.0, 1.0])[: d + 1]
     binom[d] = 1.0
-    for i in range(len(t)):
+    for i in range(n):
         for j in range(d + 1):
-            B[j] = binom[j] * t[i] ** j * (1.0 - t[i]) ** (d - j)
+            B[i, j] = binom[j] * powers[i, 0, j] * powers[i, 1, d - j]
         w2 = w[i] * w[i]
         for j in range(d + 1):
-            b[j, 0] += w2 * B[j] * pts[i, 0]
-            b[j, 1] += w2 * B[j] * pts[i, 1]
+            b[j, 0] += w2 * B[i, j] * pts[i, 0]
+            b[j, 1] += w2 * B[i, j] * pts[i, 1]
             for c in range(d + 1):
-                A[j, c] += w2 * B[j] * B[c]
+                A[j, c] += w2 * B[i, j] * B[i, c]
     P = np.linalg.solve(A, b)
     chi2 = 0.0
-    for i in range(len(t)):
+    for i in range(n):
         x = 0.0
         y = 0.0
         for j in range(d + 1):
-            bj = binom[j] * t[i] ** j * (1.0 - t[i]) ** (d - j)
-            x += bj * P[j, 0]
-            y += bj * P[j, 1]
+            x += B[i, j] * P[j, 0]
+            y += B[i, j] * P[j, 1]
         chi2 += w[i] * w[i] * ((x - pts[i, 0]) ** 2 + (y - pts[i, 1]) ** 2)
     while len(P) < DEGREE + 1:  # degree elevation: Q_i = i/(e+1) P_(i-1) + (1 - i/(e+1)) P_i
         e = len(P) - 1
@@ -312,10 +313,15 @@ def _simplest_single_span(u: np.ndarray, pts: np.ndarray, w: np.ndarray) -> np.n
     (χ² + 2(d+1)·ln n), as a cubic. A short noisy run gets a line, not a cubic hooking at its
     ends; a pillar's arc, whose χ² a line cannot bring down, keeps its cubic."""
     t = (u - u[0]) / max(u[-1] - u[0], 1e-12)
+    powers = np.empty((len(t), 2, DEGREE + 1))  # shared by the three degrees' fits
+    for i in range(len(t)):
+        for j in range(DEGREE + 1):
+            powers[i, 0, j] = t[i] ** j
+            powers[i, 1, j] = (1.0 - t[i]) ** j
     best = np.inf
     out = np.zeros((DEGREE + 1, 2))
     for d in range(1, DEGREE + 1):
-        P, chi2 = _bezier_fit(t, pts, w, d)
+        P, chi2 = _bezier_fit(powers, pts, w, d)
         bic = chi2 + 2.0 * (d + 1) * math.log(len(u))
         if bic < best:
             best = bic
