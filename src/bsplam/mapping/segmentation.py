@@ -268,6 +268,12 @@ def _turn(S, l0, l1, r0, r1, x, y):  # noqa: ANN001,ANN202
     """|angle| [rad] between the axes of points l0..l1 and r0..r1."""
     ax, ay = _direction(S, l0, l1, x, y)
     bx, by = _direction(S, r0, r1, x, y)
+    return _angle(ax, ay, bx, by)
+
+
+@numba.njit(cache=True)
+def _angle(ax, ay, bx, by):  # noqa: ANN001,ANN202
+    """|angle| [rad] between unit directions a and b."""
     return abs(math.atan2(ax * by - ay * bx, ax * bx + ay * by))
 
 
@@ -293,12 +299,24 @@ def _corners(x, y, k, sig, min_angle):  # noqa: ANN001,ANN202
         S[i + 1, 4] = S[i, 4] + px * py
     t1 = np.zeros(n)  # turn between the arms lo..i and i..hi
     full = np.zeros(n, dtype=np.bool_)
+    # point i's right arm i..right_hi[i] and its direction: where arms keep their length, it is
+    # point right_hi[i]'s left arm, whose direction is then not computed again
+    right_hi = np.full(n, -1)
+    right_dir = np.empty((n, 2))
     for i in range(n):
         lo = max(0, i - k[i])
         hi = min(n - 1, i + k[i])
         if i - lo + 1 < ROUGH_CORNER_MIN_POINTS or hi - i + 1 < ROUGH_CORNER_MIN_POINTS:
             continue
-        t = _turn(S, lo, i, i, hi, x, y)
+        if right_hi[lo] == i:
+            ax, ay = right_dir[lo, 0], right_dir[lo, 1]
+        else:
+            ax, ay = _direction(S, lo, i, x, y)
+        bx, by = _direction(S, i, hi, x, y)
+        right_hi[i] = hi
+        right_dir[i, 0] = bx
+        right_dir[i, 1] = by
+        t = _angle(ax, ay, bx, by)
         full[i] = lo == i - k[i] and hi == i + k[i]
         if not full[i]:  # a line over m points spanning L: direction std σ√(12/m)/L
             var = 0.0
