@@ -13,7 +13,7 @@ from mapping_scenes import Scene, room_with_pillar, scan_of
 
 from bsplam.geometry.se2 import Pose
 from bsplam.mapping.fitting import end_kinds, fit_run
-from bsplam.mapping.segmentation import EndKind, SegmentationParams, segment_scan
+from bsplam.mapping.segmentation import EndKind, SegmentationParams, _gap_sines, segment_scan
 from bsplam.scan import Scan
 from bsplam.sim.params import LaserParams
 
@@ -193,3 +193,17 @@ def test_a_range_spike_on_a_wall_does_not_split_it() -> None:
     r[60] += 0.2
     runs = segment_scan(Scan(r, float(a[0]), math.radians(0.5), 0.02, 10.0))
     assert [(run.first_beam, run.last_beam) for run in runs] == [(0, 120)]
+
+
+@pytest.mark.parametrize("distinct", [False, True])
+def test_gap_sines_are_each_gaps_own(distinct: bool) -> None:
+    """The breakpoint test's sines, computed once per distinct beam increment (a uniform scan's
+    few) or where they occur (irregular angles, more than are kept): those of each gap itself."""
+    rng = np.random.default_rng(5)
+    a = np.sort(rng.uniform(-2.0, 2.0, 400)) if distinct else -2.0 + 0.006 * np.arange(683)
+    lam = math.radians(10.0)
+    gap, sin_gap, sin_rest = _gap_sines(a, lam)
+    d = np.abs(np.diff(a))
+    assert np.array_equal(gap, d)
+    assert np.array_equal(sin_gap, [math.sin(x) for x in d])
+    assert np.array_equal(sin_rest, [math.sin(lam - x) for x in d])

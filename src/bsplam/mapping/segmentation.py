@@ -55,6 +55,7 @@ CORNER_PEAK_RATIO = 0.5  # one arm away a corner's turn has faded below half; an
 CORNER_MAX_OFFSET_M = 0.1  # [m] the arms' intersection must lie this close to the turning point
 ROUGH_CORNER_MIN_POINTS = 5  # a rough corner needs this many points on its short side
 CORNER_CLIPPED_SIGMAS = 4.0  # a turn over arms clipped by the run's end must be 4σ of its noise
+GAP_SINES_CACHED = 8  # distinct beam increments whose sines are kept (a scan's take ~4 values)
 CORNER_SIGMA_FRACTION = 0.1  # the corner point (two lines over ≥ 2 arms) gets σ/10: weighted 10×,
 # it pins both curves' ends to it within ~1 mm, where a spline's free end would wander by ~σ
 
@@ -116,14 +117,44 @@ class Run(NamedTuple):
 
 
 @numba.njit(cache=True)
-def _apart(x, y, r, a, sig, i, k, lam, factor=1.0):  # noqa: ANN001,ANN202
-    """Returns i and k farther apart than `factor` × D_max(r_i, Δφ = |a_k - a_i|) (Borges &
-    Aldon)."""
-    dphi = abs(a[k] - a[i])
+def _apart(x, y, r, sig, j, dphi, sin_gap, sin_rest, lam, factor=1.0):  # noqa: ANN001,ANN202
+    """Beams j and j + 1, Δφ = `dphi` apart, farther apart than `factor` × D_max(r_j, Δφ) (Borges
+    & Aldon); sin_gap, sin_rest: sin Δφ and sin(λ - Δφ) (`_gap_sines`)."""
     if dphi >= lam:
         return True
-    d_max = factor * (r[i] * math.sin(dphi) / math.sin(lam - dphi) + 3.0 * sig[i])
-    return (x[k] - x[i]) ** 2 + (y[k] - y[i]) ** 2 > d_max * d_max
+    d_max = factor * (r[j] * sin_gap / sin_rest + 3.0 * sig[j])
+    return (x[j + 1] - x[j]) ** 2 + (y[j + 1] - y[j]) ** 2 > d_max * d_max
+
+
+@numba.njit(cache=True)
+def _gap_sines(a, lam):  # noqa: ANN001,ANN202
+    """Δφ = |a_j+1 - a_j| [rad] of each pair of neighbouring beams, sin Δφ and sin(λ - Δφ): the
+    sines of each distinct Δφ computed once (a scan's increments take a handful of values, the
+    first `GAP_SINES_CACHED` kept; the rest are computed where they occur)."""
+    n = max(len(a) - 1, 0)
+    gap = np.empty(n)
+    sin_gap = np.empty(n)
+    sin_rest = np.empty(n)
+    seen = np.empty((GAP_SINES_CACHED, 3))
+    m = 0
+    for j in range(n):
+        dphi = abs(a[j + 1] - a[j])
+        q = 0
+        while q < m and seen[q, 0] != dphi:
+            q += 1
+        if q < m:
+            s_gap, s_rest = seen[q, 1], seen[q, 2]
+        else:
+            s_gap, s_rest = math.sin(dphi), math.sin(lam - dphi)
+            if m < GAP_SINES_CACHED:
+                seen[m, 0] = dphi
+                seen[m, 1] = s_gap
+                seen[m, 2] = s_rest
+                m += 1
+        gap[j] = dphi
+        sin_gap[j] = s_gap
+        sin_rest[j] = s_rest
+    return gap, sin_gap, sin_rest
 
 
 @numba.njit(cache=True)
@@ -189,6 +220,7 @@ def _breakpoint_runs(x, y, r, a, valid, lam, sig, near, rel, near_limit):  # noq
     hi = np.empty(n, dtype=np.int64)
     k_lo = np.empty(n, dtype=np.int64)
     k_hi = np.empty(n, dtype=np.int64)
+    gap, sin_gap, sin_rest = _gap_sines(a, lam)
     m = 0
     i = 0
     while i < n:
@@ -197,11 +229,12 @@ def _breakpoint_runs(x, y, r, a, valid, lam, sig, near, rel, near_limit):  # noq
             continue
         j = i
         while j + 1 < n and valid[j + 1]:
-            if _apart(x, y, r, a, sig, j, j + 1, lam):
-                if _apart(x, y, r, a, sig, j, j + 1, lam, CONTINUATION_MAX_GAP):
+            if _apart(x, y, r, sig, j, gap[j], sin_gap[j], sin_rest[j], lam):
+                if _apart(
+                    x, y, r, sig, j, gap[j], sin_gap[j], sin_rest[j], lam, CONTINUATION_MAX_GAP
+                ):
                     break
-                dphi = abs(a[j + 1] - a[j])
-                arm = corner_arm_points(r[j], dphi, near, rel, near_limit)
+                arm = corner_arm_points(r[j], gap[j], near, rel, near_limit)
                 if not _continues(x, y, r, valid, sig, i, j, arm):
                     break
             j += 1
