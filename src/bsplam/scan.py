@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from bsplam.geometry.se2 import Pose
@@ -35,6 +37,15 @@ class Scan:
     def valid(self) -> np.ndarray:
         """Mask of beams that returned an obstacle echo within [range_min, range_max)."""
         r = self.ranges
+        compiled = (  # where numpy too compares in float64
+            isinstance(r, np.ndarray)
+            and r.dtype == np.float64
+            and r.ndim == 1
+            and isinstance(self.range_min, (float, int))
+            and isinstance(self.range_max, (float, int))
+        )
+        if compiled:
+            return _returned(r, float(self.range_min), float(self.range_max))
         with np.errstate(invalid="ignore"):
             return np.isfinite(r) & (r >= self.range_min) & (r < self.range_max)
 
@@ -57,3 +68,13 @@ class Scan:
             "range_max": self.range_max,
             "ranges": [float(x) for x in self.ranges],
         }
+
+
+@numba.njit(cache=True)
+def _returned(r, range_min, range_max):  # noqa: ANN001,ANN202 - compiled arrays
+    """`Scan.valid` of float64 ranges: the same three tests per beam, without numpy's five calls
+    and the errstate (~10 µs a scan)."""
+    out = np.empty(len(r), dtype=np.bool_)
+    for i in range(len(r)):
+        out[i] = math.isfinite(r[i]) and r[i] >= range_min and r[i] < range_max
+    return out

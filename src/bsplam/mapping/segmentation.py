@@ -451,9 +451,9 @@ def corner_arm_points(range_m, dphi, near, rel, near_limit):  # noqa: ANN001,ANN
 
 @numba.njit(cache=True)
 def _segment(
-    x,
-    y,
-    r,
+    ranges,
+    cos_a,
+    sin_a,
     a,
     valid,
     dphi,
@@ -465,10 +465,17 @@ def _segment(
     min_len,
     corner_angle,
 ):  # noqa: ANN001,ANN202
-    """All pieces of a scan (laser frame): points and σ concatenated, offsets, beams and end kinds."""
-    n = len(r)
+    """All pieces of a scan (laser frame): points and σ concatenated, offsets, beams and end kinds.
+    Beams not `valid` count as range 0."""
+    n = len(ranges)
+    r = np.empty(n)
+    x = np.empty(n)
+    y = np.empty(n)
     sig = np.empty(n)
     for i in range(n):
+        r[i] = ranges[i] if valid[i] else 0.0
+        x[i] = r[i] * cos_a[i]
+        y[i] = r[i] * sin_a[i]
         sig[i] = _sigma(r[i], near, rel, near_limit)
     lo, hi, k_lo, k_hi = _breakpoint_runs(x, y, r, a, valid, lam, sig, near, rel, near_limit)
     pts = np.empty((3 * n, 2))
@@ -563,12 +570,11 @@ def segment_arrays(scan: Scan, params: SegmentationParams | None = None) -> Scan
     if scan.angles_override is not None and np.any(np.diff(a) < 0):
         order = np.argsort(a, kind="stable")
         r, a, valid = r[order], a[order], valid[order]
-    rv = np.where(valid, r, 0.0)
     dphi = abs(float(a[-1] - a[0])) / max(len(a) - 1, 1)
     pts, sig, off, beams, kinds = _segment(
-        rv * np.cos(a),
-        rv * np.sin(a),
-        rv,
+        r,
+        np.cos(a),
+        np.sin(a),
         a,
         valid,
         dphi,
