@@ -13,7 +13,13 @@ from mapping_scenes import Scene, room_with_pillar, scan_of
 
 from bsplam.geometry.se2 import Pose
 from bsplam.mapping.fitting import end_kinds, fit_run
-from bsplam.mapping.segmentation import EndKind, SegmentationParams, _gap_sines, segment_scan
+from bsplam.mapping.segmentation import (
+    EndKind,
+    SegmentationParams,
+    _even_beams,
+    _gap_sines,
+    segment_scan,
+)
 from bsplam.scan import Scan
 from bsplam.sim.params import LaserParams
 
@@ -207,3 +213,18 @@ def test_gap_sines_are_each_gaps_own(distinct: bool) -> None:
     assert np.array_equal(gap, d)
     assert np.array_equal(sin_gap, [math.sin(x) for x in d])
     assert np.array_equal(sin_rest, [math.sin(lam - x) for x in d])
+
+
+def test_kept_beam_angles_are_each_scans_own() -> None:
+    """The beams' angles, cosines and sines are kept per laser: scans of three lasers in turn get
+    their own, to the bit as numpy computes them, read-only."""
+    lasers = [(-0.0, 0.01, 300), (0.0, 0.01, 300), (-1.5, 0.0061, 683)]
+    for angle_min, step, n in lasers * 2:
+        scan = Scan(np.full(n, 2.0), angle_min, step, 0.02, 10.0)
+        a, cos_a, sin_a = _even_beams(scan)
+        for kept, own in (
+            (a, scan.angles),
+            (cos_a, np.cos(scan.angles)),
+            (sin_a, np.sin(scan.angles)),
+        ):
+            assert kept.tobytes() == own.tobytes() and not kept.flags.writeable

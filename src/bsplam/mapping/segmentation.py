@@ -55,6 +55,7 @@ CORNER_PEAK_RATIO = 0.5  # one arm away a corner's turn has faded below half; an
 CORNER_MAX_OFFSET_M = 0.1  # [m] the arms' intersection must lie this close to the turning point
 ROUGH_CORNER_MIN_POINTS = 5  # a rough corner needs this many points on its short side
 CORNER_CLIPPED_SIGMAS = 4.0  # a turn over arms clipped by the run's end must be 4σ of its noise
+EVEN_BEAMS_KEPT = 4  # lasers whose beam angles, cosines and sines are kept (a run has 1 or 2)
 GAP_SINES_CACHED = 8  # distinct beam increments whose sines are kept (a scan's take ~4 values)
 CORNER_SIGMA_FRACTION = 0.1  # the corner point (two lines over ≥ 2 arms) gets σ/10: weighted 10×,
 # it pins both curves' ends to it within ~1 mm, where a spline's free end would wander by ~σ
@@ -563,18 +564,22 @@ def segment_scan(scan: Scan, params: SegmentationParams | None = None) -> list[R
 
 def segment_arrays(scan: Scan, params: SegmentationParams | None = None) -> ScanRuns:
     """`segment_scan`'s runs without a `Run` per run (what fitting reads of them)."""
-    p = SegmentationParams() if params is None else params
+    p = _DEFAULT_PARAMS if params is None else params
     r = np.asarray(scan.ranges, dtype=float)
-    a = np.asarray(scan.angles, dtype=float)
     valid = scan.valid
-    if scan.angles_override is not None and np.any(np.diff(a) < 0):
-        order = np.argsort(a, kind="stable")
-        r, a, valid = r[order], a[order], valid[order]
+    if scan.angles_override is None:
+        a, cos_a, sin_a = _even_beams(scan)
+    else:
+        a = np.asarray(scan.angles, dtype=float)
+        if np.any(np.diff(a) < 0):
+            order = np.argsort(a, kind="stable")
+            r, a, valid = r[order], a[order], valid[order]
+        cos_a, sin_a = np.cos(a), np.sin(a)
     dphi = abs(float(a[-1] - a[0])) / max(len(a) - 1, 1)
     pts, sig, off, beams, kinds = _segment(
         r,
-        np.cos(a),
-        np.sin(a),
+        cos_a,
+        sin_a,
         a,
         valid,
         dphi,
@@ -590,3 +595,26 @@ def segment_arrays(scan: Scan, params: SegmentationParams | None = None) -> Scan
         pts = scan.laser_pose.transform_points(pts)
     origin = np.array([scan.laser_pose.x, scan.laser_pose.y])
     return ScanRuns(pts, sig, off, beams, kinds, origin)
+
+
+_DEFAULT_PARAMS = SegmentationParams()
+_EVEN_BEAMS: dict[tuple[str, str, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _even_beams(scan: Scan) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Angles [rad], cosines and sines of `scan`'s evenly spaced beams (read-only), kept per
+    (angle_min, angle_increment, beams): every scan of a laser has the same, and numpy's cos and
+    sin of them cost ~15 µs a scan."""
+    if not (isinstance(scan.angle_min, float) and isinstance(scan.angle_increment, float)):
+        a = np.asarray(scan.angles, dtype=float)
+        return a, np.cos(a), np.sin(a)
+    key = (scan.angle_min.hex(), scan.angle_increment.hex(), len(scan.ranges))  # hex: ±0 apart
+    beams = _EVEN_BEAMS.get(key)
+    if beams is None:
+        if len(_EVEN_BEAMS) >= EVEN_BEAMS_KEPT:
+            _EVEN_BEAMS.clear()
+        a = np.asarray(scan.angles, dtype=float)
+        beams = _EVEN_BEAMS[key] = (a, np.cos(a), np.sin(a))
+        for v in beams:
+            v.flags.writeable = False
+    return beams
