@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import pytest
 from mapping_scenes import Scene, room_with_pillar, scan_of
@@ -16,6 +17,7 @@ from bsplam.mapping.fitting import end_kinds, fit_run
 from bsplam.mapping.segmentation import (
     EndKind,
     SegmentationParams,
+    _by_turn,
     _even_beams,
     _gap_sines,
     segment_scan,
@@ -228,3 +230,34 @@ def test_kept_beam_angles_are_each_scans_own() -> None:
             (sin_a, np.sin(scan.angles)),
         ):
             assert kept.tobytes() == own.tobytes() and not kept.flags.writeable
+
+
+@numba.njit(cache=True)
+def _argsort_of_minus(turn):  # noqa: ANN001,ANN202 - the corner search's order before _by_turn
+    return np.argsort(-turn)
+
+
+def _visited(order: np.ndarray, turn: np.ndarray) -> list[int]:
+    """The candidates the corner search takes from `order`: up to the first turn <= 0."""
+    out = []
+    for i in order:
+        if turn[i] <= 0.0:
+            break
+        out.append(int(i))
+    return out
+
+
+def test_corner_candidates_come_in_the_full_sorts_order() -> None:
+    """_by_turn sorts the positive turns alone: the corner search visits the same candidates in
+    the same order as with numba's argsort of all turns, ties and NaN included."""
+    rng = np.random.default_rng(8)
+    for case in range(300):
+        turn = np.zeros(int(rng.integers(1, 400)))
+        hot = rng.random(len(turn)) < rng.uniform(0.0, 0.3)
+        turn[hot] = rng.uniform(0.7, 3.0, hot.sum())
+        if case % 3 == 1 and hot.sum() > 1:  # equal turns
+            turn[np.flatnonzero(hot)[1:]] = turn[np.flatnonzero(hot)[0]]
+        if case % 7 == 2:
+            turn[rng.integers(len(turn))] = np.nan
+        expected = _visited(_argsort_of_minus(turn), turn)
+        assert _visited(_by_turn(turn), turn) == expected

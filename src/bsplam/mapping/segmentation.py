@@ -377,7 +377,7 @@ def _corners(x, y, k, sig, min_angle):  # noqa: ANN001,ANN202
         if peaked and t2 <= CORNER_ARC_RATIO * t1[i]:
             turn[i] = t1[i]
             untested[i] = not (tested and full[i])  # cannot be told from an arc: not placed
-    cand = np.argsort(-turn)
+    cand = _by_turn(turn)
     taken = np.zeros(n, dtype=np.bool_)
     found = np.empty(n, dtype=np.int64)
     rough = np.zeros(n, dtype=np.bool_)
@@ -432,6 +432,21 @@ def _corners(x, y, k, sig, min_angle):  # noqa: ANN001,ANN202
     pts[:, 0] = cpx[:m][order]
     pts[:, 1] = cpy[:m][order]
     return found[:m][order], pts, rough[:m][order]
+
+
+@numba.njit(cache=True)
+def _by_turn(turn):  # noqa: ANN001,ANN202
+    """Indices of the positive turns, largest first, in np.argsort(-turn)'s order, sorting those
+    alone (a run has a few among its hundreds of points). Where two are equal, an order only that
+    sort of all of them decides, or one is NaN, np.argsort(-turn) itself (its zeros end the list)."""
+    pos = np.flatnonzero(turn > 0.0)
+    order = pos[np.argsort(-turn[pos])]
+    for q in range(len(order) - 1):
+        if turn[order[q]] == turn[order[q + 1]]:
+            return np.argsort(-turn)
+    if np.isnan(turn).any():
+        return np.argsort(-turn)
+    return order
 
 
 @numba.njit(cache=True)
