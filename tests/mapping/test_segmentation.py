@@ -7,13 +7,21 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import pytest
 from mapping_scenes import Scene, room_with_pillar, scan_of
 
 from bsplam.geometry.se2 import Pose
 from bsplam.mapping.fitting import end_kinds, fit_run
-from bsplam.mapping.segmentation import EndKind, SegmentationParams, segment_scan
+from bsplam.mapping.segmentation import (
+    EndKind,
+    SegmentationParams,
+    _by_turn,
+    _even_beams,
+    _gap_sines,
+    segment_scan,
+)
 from bsplam.scan import Scan
 from bsplam.sim.params import LaserParams
 
@@ -193,3 +201,63 @@ def test_a_range_spike_on_a_wall_does_not_split_it() -> None:
     r[60] += 0.2
     runs = segment_scan(Scan(r, float(a[0]), math.radians(0.5), 0.02, 10.0))
     assert [(run.first_beam, run.last_beam) for run in runs] == [(0, 120)]
+
+
+@pytest.mark.parametrize("distinct", [False, True])
+def test_gap_sines_are_each_gaps_own(distinct: bool) -> None:
+    """The breakpoint test's sines, computed once per distinct beam increment (a uniform scan's
+    few) or where they occur (irregular angles, more than are kept): those of each gap itself."""
+    rng = np.random.default_rng(5)
+    a = np.sort(rng.uniform(-2.0, 2.0, 400)) if distinct else -2.0 + 0.006 * np.arange(683)
+    lam = math.radians(10.0)
+    gap, sin_gap, sin_rest = _gap_sines(a, lam)
+    d = np.abs(np.diff(a))
+    assert np.array_equal(gap, d)
+    assert np.array_equal(sin_gap, [math.sin(x) for x in d])
+    assert np.array_equal(sin_rest, [math.sin(lam - x) for x in d])
+
+
+def test_kept_beam_angles_are_each_scans_own() -> None:
+    """The beams' angles, cosines and sines are kept per laser: scans of three lasers in turn get
+    their own, to the bit as numpy computes them, read-only."""
+    lasers = [(-0.0, 0.01, 300), (0.0, 0.01, 300), (-1.5, 0.0061, 683)]
+    for angle_min, step, n in lasers * 2:
+        scan = Scan(np.full(n, 2.0), angle_min, step, 0.02, 10.0)
+        a, cos_a, sin_a = _even_beams(scan)
+        for kept, own in (
+            (a, scan.angles),
+            (cos_a, np.cos(scan.angles)),
+            (sin_a, np.sin(scan.angles)),
+        ):
+            assert kept.tobytes() == own.tobytes() and not kept.flags.writeable
+
+
+@numba.njit(cache=True)
+def _argsort_of_minus(turn):  # noqa: ANN001,ANN202 - the corner search's order before _by_turn
+    return np.argsort(-turn)
+
+
+def _visited(order: np.ndarray, turn: np.ndarray) -> list[int]:
+    """The candidates the corner search takes from `order`: up to the first turn <= 0."""
+    out = []
+    for i in order:
+        if turn[i] <= 0.0:
+            break
+        out.append(int(i))
+    return out
+
+
+def test_corner_candidates_come_in_the_full_sorts_order() -> None:
+    """_by_turn sorts the positive turns alone: the corner search visits the same candidates in
+    the same order as with numba's argsort of all turns, ties and NaN included."""
+    rng = np.random.default_rng(8)
+    for case in range(300):
+        turn = np.zeros(int(rng.integers(1, 400)))
+        hot = rng.random(len(turn)) < rng.uniform(0.0, 0.3)
+        turn[hot] = rng.uniform(0.7, 3.0, hot.sum())
+        if case % 3 == 1 and hot.sum() > 1:  # equal turns
+            turn[np.flatnonzero(hot)[1:]] = turn[np.flatnonzero(hot)[0]]
+        if case % 7 == 2:
+            turn[rng.integers(len(turn))] = np.nan
+        expected = _visited(_argsort_of_minus(turn), turn)
+        assert _visited(_by_turn(turn), turn) == expected

@@ -17,9 +17,15 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from bsplam.geometry.curve import Curve
+from bsplam.geometry.curve import Curve, polygon_sides
 from bsplam.geometry.se2 import Pose
-from bsplam.mapping.segmentation import EndKind, Run, SegmentationParams, segment_scan
+from bsplam.mapping.segmentation import (
+    REAL_ENDS,
+    EndKind,
+    Run,
+    SegmentationParams,
+    segment_arrays,
+)
 from bsplam.scan import Scan
 
 DEGREE = 3  # cubic: C² curves, the paper's B-spline features
@@ -63,24 +69,48 @@ def _spans(t: np.ndarray, u: np.ndarray, p: int) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _solve(t: np.ndarray, u: np.ndarray, pts: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Control points (nc, 2) of the weighted least-squares cubic on knots t (normal equations)."""
-    nc = len(t) - DEGREE - 1
+def _basis_rows(t: np.ndarray, u: np.ndarray):  # noqa: ANN202
+    """Knot span (n,) of each parameter and its DEGREE + 1 non-zero basis functions (n, DEGREE + 1)
+    on knots t: what the solve and the residuals of one knot vector share."""
+    span = _spans(t, u, DEGREE)
+    N = np.empty((len(u), DEGREE + 1))
+    work = np.empty((2, DEGREE + 1))
+    for i in range(len(u)):
+        _basis(t, span[i], u[i], DEGREE, N[i], work)
+    return span, N
+
+
+@numba.njit(cache=True)
+def _solve(nc: int, span: np.ndarray, N: np.ndarray, pts: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Control points (nc, 2) of the weighted least-squares cubic with these basis rows
+    (`_basis_rows`; normal equations)."""
     A = np.zeros((nc, nc))
     b = np.zeros((nc, 2))
-    N = np.empty(DEGREE + 1)
-    work = np.empty((2, DEGREE + 1))
-    span = _spans(t, u, DEGREE)
-    for i in range(len(u)):
-        _basis(t, span[i], u[i], DEGREE, N, work)
+    for i in range(len(span)):
         w2 = w[i] * w[i]
         j0 = span[i] - DEGREE
         for a in range(DEGREE + 1):
-            b[j0 + a, 0] += w2 * N[a] * pts[i, 0]
-            b[j0 + a, 1] += w2 * N[a] * pts[i, 1]
+            b[j0 + a, 0] += w2 * N[i, a] * pts[i, 0]
+            b[j0 + a, 1] += w2 * N[i, a] * pts[i, 1]
             for c in range(DEGREE + 1):
-                A[j0 + a, j0 + c] += w2 * N[a] * N[c]
+                A[j0 + a, j0 + c] += w2 * N[i, a] * N[i, c]
     return np.linalg.solve(A, b)
+
+
+@numba.njit(cache=True)
+def _residuals(span: np.ndarray, N: np.ndarray, P: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """C(u_i) - p_i (n, 2) [m] of the cubic with control points P, summed as `_evaluate` does."""
+    res = np.empty((len(span), 2))
+    for i in range(len(span)):
+        j0 = span[i] - DEGREE
+        x = 0.0
+        y = 0.0
+        for a in range(DEGREE + 1):
+            x += N[i, a] * P[j0 + a, 0]
+            y += N[i, a] * P[j0 + a, 1]
+        res[i, 0] = x - pts[i, 0]
+        res[i, 1] = y - pts[i, 1]
+    return res
 
 
 @numba.njit(cache=True)
@@ -238,32 +268,33 @@ def _initial_knots(u: np.ndarray, n_spans: int) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _bezier_fit(t: np.ndarray, pts: np.ndarray, w: np.ndarray, d: int):  # noqa: ANN202
-    """Weighted least-squares Bézier curve of degree d on t in [0, 1]: control points (d+1, 2),
-    elevated to the cubic's 4 (exactly the same curve), and its χ²."""
+def _bezier_fit(powers: np.ndarray, pts: np.ndarray, w: np.ndarray, d: int):  # noqa: ANN202
+    """Weighted least-squares Bézier curve of degree d on parameters t_i in [0, 1], `powers`
+    (n, 2, DEGREE + 1) their t_i ** j and (1 - t_i) ** j: control points (d+1, 2), elevated to the
+    cubic's 4 (exactly the same curve), and its χ²."""
+    n = len(powers)
     A = np.zeros((d + 1, d + 1))
     b = np.zeros((d + 1, 2))
-    B = np.empty(d + 1)
+    B = np.empty((n, d + 1))  # Bernstein polynomials, kept for the χ²
     binom = np.array([1.0, float(d), d * (d - 1) / 2.0, 1.0])[: d + 1]
     binom[d] = 1.0
-    for i in range(len(t)):
+    for i in range(n):
         for j in range(d + 1):
-            B[j] = binom[j] * t[i] ** j * (1.0 - t[i]) ** (d - j)
+            B[i, j] = binom[j] * powers[i, 0, j] * powers[i, 1, d - j]
         w2 = w[i] * w[i]
         for j in range(d + 1):
-            b[j, 0] += w2 * B[j] * pts[i, 0]
-            b[j, 1] += w2 * B[j] * pts[i, 1]
+            b[j, 0] += w2 * B[i, j] * pts[i, 0]
+            b[j, 1] += w2 * B[i, j] * pts[i, 1]
             for c in range(d + 1):
-                A[j, c] += w2 * B[j] * B[c]
+                A[j, c] += w2 * B[i, j] * B[i, c]
     P = np.linalg.solve(A, b)
     chi2 = 0.0
-    for i in range(len(t)):
+    for i in range(n):
         x = 0.0
         y = 0.0
         for j in range(d + 1):
-            bj = binom[j] * t[i] ** j * (1.0 - t[i]) ** (d - j)
-            x += bj * P[j, 0]
-            y += bj * P[j, 1]
+            x += B[i, j] * P[j, 0]
+            y += B[i, j] * P[j, 1]
         chi2 += w[i] * w[i] * ((x - pts[i, 0]) ** 2 + (y - pts[i, 1]) ** 2)
     while len(P) < DEGREE + 1:  # degree elevation: Q_i = i/(e+1) P_(i-1) + (1 - i/(e+1)) P_i
         e = len(P) - 1
@@ -282,10 +313,15 @@ def _simplest_single_span(u: np.ndarray, pts: np.ndarray, w: np.ndarray) -> np.n
     (χ² + 2(d+1)·ln n), as a cubic. A short noisy run gets a line, not a cubic hooking at its
     ends; a pillar's arc, whose χ² a line cannot bring down, keeps its cubic."""
     t = (u - u[0]) / max(u[-1] - u[0], 1e-12)
+    powers = np.empty((len(t), 2, DEGREE + 1))  # shared by the three degrees' fits
+    for i in range(len(t)):
+        for j in range(DEGREE + 1):
+            powers[i, 0, j] = t[i] ** j
+            powers[i, 1, j] = (1.0 - t[i]) ** j
     best = np.inf
     out = np.zeros((DEGREE + 1, 2))
     for d in range(1, DEGREE + 1):
-        P, chi2 = _bezier_fit(t, pts, w, d)
+        P, chi2 = _bezier_fit(powers, pts, w, d)
         bic = chi2 + 2.0 * (d + 1) * math.log(len(u))
         if bic < best:
             best = bic
@@ -305,9 +341,10 @@ def fit_spline(
     w = 1.0 / sigma
     length = u[-1] - u[0]
     t = _initial_knots(u, int(round(length / knot_spacing)))
-    P = _solve(t, u, pts, w)
+    span, N = _basis_rows(t, u)
+    P = _solve(len(t) - DEGREE - 1, span, N, pts, w)
     for _ in range(REFINE_ROUNDS):
-        res = _evaluate(t, P, DEGREE, u) - pts
+        res = _residuals(span, N, P, pts)
         breaks = t[DEGREE : len(t) - DEGREE]
         ns = len(breaks) - 1
         chi2 = np.zeros(ns)
@@ -334,7 +371,8 @@ def fit_spline(
         if n_new == 0:
             break
         t = np.sort(np.concatenate((t, new[:n_new])))
-        P = _solve(t, u, pts, w)
+        span, N = _basis_rows(t, u)
+        P = _solve(len(t) - DEGREE - 1, span, N, pts, w)
     if len(t) == 2 * (DEGREE + 1):
         P = _simplest_single_span(u, pts, w)
     return t, P
@@ -343,6 +381,19 @@ def fit_spline(
 @numba.njit(cache=True)
 def _fit_ordered(pts: np.ndarray, sigma: np.ndarray, knot_spacing: float):  # noqa: ANN202
     return fit_spline(chord_parameters(pts), pts, sigma, knot_spacing)
+
+
+@numba.njit(cache=True)
+def _fit_runs(points, sigma, offsets, knot_spacing):  # noqa: ANN001,ANN202 - compiled arrays
+    """(knots, control points, control polygon sides [m]) of each run q, rows
+    offsets[q]:offsets[q + 1] of points (K, 2) [m] and sigma (K,) [m]: `_fit_ordered` and
+    `polygon_sides` in one call per scan instead of two per run."""
+    fits = []
+    for q in range(len(offsets) - 1):
+        lo, hi = offsets[q], offsets[q + 1]
+        t, P = _fit_ordered(points[lo:hi], sigma[lo:hi], knot_spacing)
+        fits.append((t, P, polygon_sides(P)))
+    return fits
 
 
 def fit_points(
@@ -379,14 +430,20 @@ class FitParams:
     # tables (r ≤ 0.5 m in the worlds) pass, a 2 m-radius curved wall does not
 
 
-def _end_tangents(curve: Curve) -> tuple[np.ndarray, np.ndarray]:
-    """Unit tangents at the start and end of a clamped spline: along P_1 - P_0 and P_n - P_(n-1)."""
-    P = curve.control_points
-    t0, t1 = P[1] - P[0], P[-1] - P[-2]
-    return t0 / max(math.hypot(*t0), 1e-12), t1 / max(math.hypot(*t1), 1e-12)
+def _end_tangents(rows: list[list[float]]) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Unit tangents at the start and end of a clamped spline, its control points as `rows` (n
+    [x, y] [m]): along P_1 - P_0 and P_n - P_(n-1) (Python floats: numpy's per-row calls cost ~1 µs
+    each, for the same IEEE operations)."""
+    (x0, y0), (x1, y1) = rows[0], rows[1]
+    (x2, y2), (x3, y3) = rows[-2], rows[-1]
+    ax, ay = x1 - x0, y1 - y0
+    bx, by = x3 - x2, y3 - y2
+    na = max(math.hypot(ax, ay), 1e-12)
+    nb = max(math.hypot(bx, by), 1e-12)
+    return (ax / na, ay / na), (bx / nb, by / nb)
 
 
-def _turn(a: np.ndarray, b: np.ndarray) -> float:
+def _turn(a: tuple[float, float], b: tuple[float, float]) -> float:
     """Signed angle [rad] from direction a to direction b."""
     return math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1])
 
@@ -402,24 +459,45 @@ def end_kinds(
     beam (a silhouette), or where the run is round (`FitParams`): `turn` [rad] and `length` [m]
     default to the curve's own (end tangent to end tangent, end to end along the control polygon)."""
     p = FitParams() if params is None else params
-    t0, t1 = _end_tangents(curve)
+    rows = curve.control_points.tolist()
+    tangents = _end_tangents(rows)
     if turn is None:
-        turn = _turn(t0, t1)
+        turn = _turn(*tangents)
     if length is None:
         length = curve.polygon_length
-    kinds = [run.start_kind, run.end_kind]
+    k0, k1 = _grazing_ends(
+        (run.start_kind, run.end_kind), rows, tangents, run.laser_origin.tolist(), turn, length, p
+    )
+    return EndKind(k0), EndKind(k1)
+
+
+def _grazing_ends(
+    kinds: tuple[int, int],
+    rows: list[list[float]],
+    tangents: tuple[tuple[float, float], tuple[float, float]],
+    origin: list[float],
+    turn: float,
+    length: float,
+    p: FitParams,
+) -> tuple[int, int]:
+    """`end_kinds` of a curve given as its control points' `rows` and end `tangents`, the
+    laser at `origin` [m]: the `EndKind` values `kinds` with OBJECT_END turned GRAZING."""
     bend = abs(turn)
     round_run = bend >= p.round_turn or (
         bend >= p.round_min_turn and length <= p.round_radius_m * bend
     )
-    for e, (end, tan) in enumerate(((curve.control_points[0], t0), (curve.control_points[-1], t1))):
-        if kinds[e] != EndKind.OBJECT_END:
+    sin_grazing = math.sin(p.grazing_angle)
+    out = list(kinds)
+    for e, (end, tan) in enumerate(((rows[0], tangents[0]), (rows[-1], tangents[1]))):
+        if out[e] != EndKind.OBJECT_END:
             continue
-        beam = end - run.laser_origin
-        sin_a = abs(tan[0] * beam[1] - tan[1] * beam[0]) / max(math.hypot(*beam), 1e-9)
-        if round_run or sin_a < math.sin(p.grazing_angle):
-            kinds[e] = EndKind.GRAZING
-    return kinds[0], kinds[1]
+        bx, by = end[0] - origin[0], end[1] - origin[1]
+        if (
+            round_run
+            or abs(tan[0] * by - tan[1] * bx) / max(math.hypot(bx, by), 1e-9) < sin_grazing
+        ):
+            out[e] = EndKind.GRAZING
+    return out[0], out[1]
 
 
 def fit_run(run: Run, params: FitParams | None = None, turn: float | None = None) -> Curve:
@@ -431,15 +509,16 @@ def fit_run(run: Run, params: FitParams | None = None, turn: float | None = None
     return curve.with_ends(k0.is_real, k1.is_real)
 
 
-def _rough_chains(runs: list[Run]) -> list[list[int]]:
-    """Indices of runs grouped into chains joined by rough corners (one surface, split)."""
+def _rough_chains(kinds: list[list[int]], beams: list[list[int]]) -> list[list[int]]:
+    """Indices of runs (their [start, end] kinds and [first, last] beams) grouped into chains
+    joined by rough corners (one surface, split)."""
     chains: list[list[int]] = []
-    for i, r in enumerate(runs):
+    for i, (k, b) in enumerate(zip(kinds, beams)):
         joined = (
             chains
-            and r.start_kind == EndKind.ROUGH_CORNER
-            and runs[chains[-1][-1]].end_kind == EndKind.ROUGH_CORNER
-            and runs[chains[-1][-1]].last_beam + 2 == r.first_beam
+            and k[0] == EndKind.ROUGH_CORNER
+            and kinds[chains[-1][-1]][1] == EndKind.ROUGH_CORNER
+            and beams[chains[-1][-1]][1] + 2 == b[0]
         )
         if joined:
             chains[-1].append(i)
@@ -459,29 +538,37 @@ def extract_curves(
     Runs joined by rough corners are judged round or not together (a tight arc split where it
     could not be told from a corner is still round)."""
     p = FitParams() if fit is None else fit
-    runs = segment_scan(scan, segmentation)
-    curves = [fit_points(r.points, r.sigma, knot_spacing=p.knot_spacing_m) for r in runs]
+    runs = segment_arrays(scan, segmentation)
+    fits = _fit_runs(runs.points, runs.sigma, runs.offsets, p.knot_spacing_m)
+    rows = [P.tolist() for _, P, _ in fits]
+    tangents = [_end_tangents(r) for r in rows]
+    turns = [_turn(t0, t1) for t0, t1 in tangents]
+    lengths = [float(sides.sum()) for _, _, sides in fits]  # as Curve.polygon_length sums them
+    kinds = runs.kinds.tolist()
+    origin = runs.laser_origin.tolist()
     out: list[Curve] = []
-    for chain in _rough_chains(runs):
+    for chain in _rough_chains(kinds, runs.beams.tolist()):
         turn = 0.0
         length = 0.0
         prev = None
         for i in chain:  # the pieces' own turns and the turns at the joints between them
-            t0, t1 = _end_tangents(curves[i])
-            turn += _turn(t0, t1) + (0.0 if prev is None else _turn(prev, t0))
-            length += curves[i].polygon_length
+            t0, t1 = tangents[i]
+            turn += turns[i] + (0.0 if prev is None else _turn(prev, t0))
+            length += lengths[i]
             prev = t1
         joined = len(chain) > 1
         for i in chain:
-            k0, k1 = end_kinds(
-                runs[i],
-                curves[i],
+            k0, k1 = _grazing_ends(
+                kinds[i],
+                rows[i],
+                tangents[i],
+                origin,
+                turn if joined else turns[i],
+                length if joined else lengths[i],
                 p,
-                turn if joined else None,
-                length if joined else None,
             )
-            c = curves[i]
-            out.append(c.with_ends(k0.is_real, k1.is_real))
+            t, P, _ = fits[i]
+            out.append(Curve.fitted(DEGREE, t, P, lengths[i], k0 in REAL_ENDS, k1 in REAL_ENDS))
     if pose is None:
         return out
     return [c.transformed(pose) for c in out]

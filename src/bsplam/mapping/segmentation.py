@@ -55,6 +55,8 @@ CORNER_PEAK_RATIO = 0.5  # one arm away a corner's turn has faded below half; an
 CORNER_MAX_OFFSET_M = 0.1  # [m] the arms' intersection must lie this close to the turning point
 ROUGH_CORNER_MIN_POINTS = 5  # a rough corner needs this many points on its short side
 CORNER_CLIPPED_SIGMAS = 4.0  # a turn over arms clipped by the run's end must be 4σ of its noise
+EVEN_BEAMS_KEPT = 4  # lasers whose beam angles, cosines and sines are kept (a run has 1 or 2)
+GAP_SINES_CACHED = 8  # distinct beam increments whose sines are kept (a scan's take ~4 values)
 CORNER_SIGMA_FRACTION = 0.1  # the corner point (two lines over ≥ 2 arms) gets σ/10: weighted 10×,
 # it pins both curves' ends to it within ~1 mm, where a spline's free end would wander by ~σ
 
@@ -72,7 +74,10 @@ class EndKind(IntEnum):
 
     @property
     def is_real(self) -> bool:
-        return self in (EndKind.OBJECT_END, EndKind.CORNER)
+        return self in REAL_ENDS
+
+
+REAL_ENDS = frozenset((EndKind.OBJECT_END, EndKind.CORNER))  # the real ends; the rest are cuts
 
 
 @dataclass(frozen=True)
@@ -113,14 +118,44 @@ class Run(NamedTuple):
 
 
 @numba.njit(cache=True)
-def _apart(x, y, r, a, sig, i, k, lam, factor=1.0):  # noqa: ANN001,ANN202
-    """Returns i and k farther apart than `factor` × D_max(r_i, Δφ = |a_k - a_i|) (Borges &
-    Aldon)."""
-    dphi = abs(a[k] - a[i])
+def _apart(x, y, r, sig, j, dphi, sin_gap, sin_rest, lam, factor=1.0):  # noqa: ANN001,ANN202
+    """Beams j and j + 1, Δφ = `dphi` apart, farther apart than `factor` × D_max(r_j, Δφ) (Borges
+    & Aldon); sin_gap, sin_rest: sin Δφ and sin(λ - Δφ) (`_gap_sines`)."""
     if dphi >= lam:
         return True
-    d_max = factor * (r[i] * math.sin(dphi) / math.sin(lam - dphi) + 3.0 * sig[i])
-    return (x[k] - x[i]) ** 2 + (y[k] - y[i]) ** 2 > d_max * d_max
+    d_max = factor * (r[j] * sin_gap / sin_rest + 3.0 * sig[j])
+    return (x[j + 1] - x[j]) ** 2 + (y[j + 1] - y[j]) ** 2 > d_max * d_max
+
+
+@numba.njit(cache=True)
+def _gap_sines(a, lam):  # noqa: ANN001,ANN202
+    """Δφ = |a_j+1 - a_j| [rad] of each pair of neighbouring beams, sin Δφ and sin(λ - Δφ): the
+    sines of each distinct Δφ computed once (a scan's increments take a handful of values, the
+    first `GAP_SINES_CACHED` kept; the rest are computed where they occur)."""
+    n = max(len(a) - 1, 0)
+    gap = np.empty(n)
+    sin_gap = np.empty(n)
+    sin_rest = np.empty(n)
+    seen = np.empty((GAP_SINES_CACHED, 3))
+    m = 0
+    for j in range(n):
+        dphi = abs(a[j + 1] - a[j])
+        q = 0
+        while q < m and seen[q, 0] != dphi:
+            q += 1
+        if q < m:
+            s_gap, s_rest = seen[q, 1], seen[q, 2]
+        else:
+            s_gap, s_rest = math.sin(dphi), math.sin(lam - dphi)
+            if m < GAP_SINES_CACHED:
+                seen[m, 0] = dphi
+                seen[m, 1] = s_gap
+                seen[m, 2] = s_rest
+                m += 1
+        gap[j] = dphi
+        sin_gap[j] = s_gap
+        sin_rest[j] = s_rest
+    return gap, sin_gap, sin_rest
 
 
 @numba.njit(cache=True)
@@ -186,6 +221,7 @@ def _breakpoint_runs(x, y, r, a, valid, lam, sig, near, rel, near_limit):  # noq
     hi = np.empty(n, dtype=np.int64)
     k_lo = np.empty(n, dtype=np.int64)
     k_hi = np.empty(n, dtype=np.int64)
+    gap, sin_gap, sin_rest = _gap_sines(a, lam)
     m = 0
     i = 0
     while i < n:
@@ -194,11 +230,12 @@ def _breakpoint_runs(x, y, r, a, valid, lam, sig, near, rel, near_limit):  # noq
             continue
         j = i
         while j + 1 < n and valid[j + 1]:
-            if _apart(x, y, r, a, sig, j, j + 1, lam):
-                if _apart(x, y, r, a, sig, j, j + 1, lam, CONTINUATION_MAX_GAP):
+            if _apart(x, y, r, sig, j, gap[j], sin_gap[j], sin_rest[j], lam):
+                if _apart(
+                    x, y, r, sig, j, gap[j], sin_gap[j], sin_rest[j], lam, CONTINUATION_MAX_GAP
+                ):
                     break
-                dphi = abs(a[j + 1] - a[j])
-                arm = corner_arm_points(r[j], dphi, near, rel, near_limit)
+                arm = corner_arm_points(r[j], gap[j], near, rel, near_limit)
                 if not _continues(x, y, r, valid, sig, i, j, arm):
                     break
             j += 1
@@ -265,6 +302,12 @@ def _turn(S, l0, l1, r0, r1, x, y):  # noqa: ANN001,ANN202
     """|angle| [rad] between the axes of points l0..l1 and r0..r1."""
     ax, ay = _direction(S, l0, l1, x, y)
     bx, by = _direction(S, r0, r1, x, y)
+    return _angle(ax, ay, bx, by)
+
+
+@numba.njit(cache=True)
+def _angle(ax, ay, bx, by):  # noqa: ANN001,ANN202
+    """|angle| [rad] between unit directions a and b."""
     return abs(math.atan2(ax * by - ay * bx, ax * bx + ay * by))
 
 
@@ -290,12 +333,24 @@ def _corners(x, y, k, sig, min_angle):  # noqa: ANN001,ANN202
         S[i + 1, 4] = S[i, 4] + px * py
     t1 = np.zeros(n)  # turn between the arms lo..i and i..hi
     full = np.zeros(n, dtype=np.bool_)
+    # point i's right arm i..right_hi[i] and its direction: where arms keep their length, it is
+    # point right_hi[i]'s left arm, whose direction is then not computed again
+    right_hi = np.full(n, -1)
+    right_dir = np.empty((n, 2))
     for i in range(n):
         lo = max(0, i - k[i])
         hi = min(n - 1, i + k[i])
         if i - lo + 1 < ROUGH_CORNER_MIN_POINTS or hi - i + 1 < ROUGH_CORNER_MIN_POINTS:
             continue
-        t = _turn(S, lo, i, i, hi, x, y)
+        if right_hi[lo] == i:
+            ax, ay = right_dir[lo, 0], right_dir[lo, 1]
+        else:
+            ax, ay = _direction(S, lo, i, x, y)
+        bx, by = _direction(S, i, hi, x, y)
+        right_hi[i] = hi
+        right_dir[i, 0] = bx
+        right_dir[i, 1] = by
+        t = _angle(ax, ay, bx, by)
         full[i] = lo == i - k[i] and hi == i + k[i]
         if not full[i]:  # a line over m points spanning L: direction std σ√(12/m)/L
             var = 0.0
@@ -322,7 +377,7 @@ def _corners(x, y, k, sig, min_angle):  # noqa: ANN001,ANN202
         if peaked and t2 <= CORNER_ARC_RATIO * t1[i]:
             turn[i] = t1[i]
             untested[i] = not (tested and full[i])  # cannot be told from an arc: not placed
-    cand = np.argsort(-turn)
+    cand = _by_turn(turn)
     taken = np.zeros(n, dtype=np.bool_)
     found = np.empty(n, dtype=np.int64)
     rough = np.zeros(n, dtype=np.bool_)
@@ -380,6 +435,21 @@ def _corners(x, y, k, sig, min_angle):  # noqa: ANN001,ANN202
 
 
 @numba.njit(cache=True)
+def _by_turn(turn):  # noqa: ANN001,ANN202
+    """Indices of the positive turns, largest first, in np.argsort(-turn)'s order, sorting those
+    alone (a run has a few among its hundreds of points). Where two are equal, an order only that
+    sort of all of them decides, or one is NaN, np.argsort(-turn) itself (its zeros end the list)."""
+    pos = np.flatnonzero(turn > 0.0)
+    order = pos[np.argsort(-turn[pos])]
+    for q in range(len(order) - 1):
+        if turn[order[q]] == turn[order[q + 1]]:
+            return np.argsort(-turn)
+    if np.isnan(turn).any():
+        return np.argsort(-turn)
+    return order
+
+
+@numba.njit(cache=True)
 def _sigma(r, near, rel, near_limit):  # noqa: ANN001,ANN202
     return near if r <= near_limit else rel * r
 
@@ -397,9 +467,9 @@ def corner_arm_points(range_m, dphi, near, rel, near_limit):  # noqa: ANN001,ANN
 
 @numba.njit(cache=True)
 def _segment(
-    x,
-    y,
-    r,
+    ranges,
+    cos_a,
+    sin_a,
     a,
     valid,
     dphi,
@@ -411,10 +481,17 @@ def _segment(
     min_len,
     corner_angle,
 ):  # noqa: ANN001,ANN202
-    """All pieces of a scan (laser frame): points and σ concatenated, offsets, beams and end kinds."""
-    n = len(r)
+    """All pieces of a scan (laser frame): points and σ concatenated, offsets, beams and end kinds.
+    Beams not `valid` count as range 0."""
+    n = len(ranges)
+    r = np.empty(n)
+    x = np.empty(n)
+    y = np.empty(n)
     sig = np.empty(n)
     for i in range(n):
+        r[i] = ranges[i] if valid[i] else 0.0
+        x[i] = r[i] * cos_a[i]
+        y[i] = r[i] * sin_a[i]
         sig[i] = _sigma(r[i], near, rel, near_limit)
     lo, hi, k_lo, k_hi = _breakpoint_runs(x, y, r, a, valid, lam, sig, near, rel, near_limit)
     pts = np.empty((3 * n, 2))
@@ -468,21 +545,56 @@ def _segment(
     return pts[: off[m]], psig[: off[m]], off[: m + 1], beams[:m], kinds[:m]
 
 
+class ScanRuns(NamedTuple):
+    """The runs of one scan as concatenated arrays (`segment_scan` splits them into `Run`s): run q
+    is rows offsets[q]:offsets[q + 1] of points (K, 2) in the robot frame [m] and sigma (K,) [m],
+    with beams[q] its [first, last] beam and kinds[q] its two `EndKind` values; laser_origin (2,)
+    as in `Run`."""
+
+    points: np.ndarray
+    sigma: np.ndarray
+    offsets: np.ndarray
+    beams: np.ndarray
+    kinds: np.ndarray
+    laser_origin: np.ndarray
+
+
 def segment_scan(scan: Scan, params: SegmentationParams | None = None) -> list[Run]:
     """The runs of `scan` worth fitting, in beam order, points in the robot frame."""
-    p = SegmentationParams() if params is None else params
+    runs = segment_arrays(scan, params)
+    off = runs.offsets
+    return [
+        Run(
+            runs.points[o0:o1],
+            runs.sigma[o0:o1],
+            int(b[0]),
+            int(b[1]),
+            EndKind(int(k[0])),
+            EndKind(int(k[1])),
+            runs.laser_origin,
+        )
+        for o0, o1, b, k in zip(off[:-1], off[1:], runs.beams, runs.kinds)
+    ]
+
+
+def segment_arrays(scan: Scan, params: SegmentationParams | None = None) -> ScanRuns:
+    """`segment_scan`'s runs without a `Run` per run (what fitting reads of them)."""
+    p = _DEFAULT_PARAMS if params is None else params
     r = np.asarray(scan.ranges, dtype=float)
-    a = np.asarray(scan.angles, dtype=float)
     valid = scan.valid
-    if scan.angles_override is not None and np.any(np.diff(a) < 0):
-        order = np.argsort(a, kind="stable")
-        r, a, valid = r[order], a[order], valid[order]
-    rv = np.where(valid, r, 0.0)
+    if scan.angles_override is None:
+        a, cos_a, sin_a = _even_beams(scan)
+    else:
+        a = np.asarray(scan.angles, dtype=float)
+        if np.any(np.diff(a) < 0):
+            order = np.argsort(a, kind="stable")
+            r, a, valid = r[order], a[order], valid[order]
+        cos_a, sin_a = np.cos(a), np.sin(a)
     dphi = abs(float(a[-1] - a[0])) / max(len(a) - 1, 1)
     pts, sig, off, beams, kinds = _segment(
-        rv * np.cos(a),
-        rv * np.sin(a),
-        rv,
+        r,
+        cos_a,
+        sin_a,
         a,
         valid,
         dphi,
@@ -497,15 +609,27 @@ def segment_scan(scan: Scan, params: SegmentationParams | None = None) -> list[R
     if scan.laser_pose != Pose(0.0, 0.0, 0.0):
         pts = scan.laser_pose.transform_points(pts)
     origin = np.array([scan.laser_pose.x, scan.laser_pose.y])
-    return [
-        Run(
-            pts[o0:o1],
-            sig[o0:o1],
-            int(b[0]),
-            int(b[1]),
-            EndKind(int(k[0])),
-            EndKind(int(k[1])),
-            origin,
-        )
-        for o0, o1, b, k in zip(off[:-1], off[1:], beams, kinds)
-    ]
+    return ScanRuns(pts, sig, off, beams, kinds, origin)
+
+
+_DEFAULT_PARAMS = SegmentationParams()
+_EVEN_BEAMS: dict[tuple[str, str, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _even_beams(scan: Scan) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Angles [rad], cosines and sines of `scan`'s evenly spaced beams (read-only), kept per
+    (angle_min, angle_increment, beams): every scan of a laser has the same, and numpy's cos and
+    sin of them cost ~15 µs a scan."""
+    if not (isinstance(scan.angle_min, float) and isinstance(scan.angle_increment, float)):
+        a = np.asarray(scan.angles, dtype=float)
+        return a, np.cos(a), np.sin(a)
+    key = (scan.angle_min.hex(), scan.angle_increment.hex(), len(scan.ranges))  # hex: ±0 apart
+    beams = _EVEN_BEAMS.get(key)
+    if beams is None:
+        if len(_EVEN_BEAMS) >= EVEN_BEAMS_KEPT:
+            _EVEN_BEAMS.clear()
+        a = np.asarray(scan.angles, dtype=float)
+        beams = _EVEN_BEAMS[key] = (a, np.cos(a), np.sin(a))
+        for v in beams:
+            v.flags.writeable = False
+    return beams
