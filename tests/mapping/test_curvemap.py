@@ -11,7 +11,13 @@ from mapping_scenes import Scene, room_with_pillar, scan_of
 
 from bsplam.geometry.curve import Curve
 from bsplam.geometry.se2 import Pose
-from bsplam.mapping.association import CurveSamples
+from bsplam.mapping.association import (
+    AssociationParams,
+    CurveSamples,
+    ObservedSamples,
+    Projection,
+    evaluate_overlap,
+)
 from bsplam.mapping.curvemap import CurveMap, MapParams, union_fit
 from bsplam.mapping.fitting import extract_curves, fit_points
 
@@ -181,6 +187,36 @@ def test_room_built_from_views_has_one_curve_per_wall() -> None:
         assert gap.max() < 0.03
     err = np.concatenate([scene.distance(c.sample(0.05)) for c in cmap.curves])
     assert err.mean() < 0.006
+
+
+def test_associate_is_evaluate_overlap_per_curve_and_nearest_map_curve() -> None:
+    """The compiled loop of `associate` against its Python form: per observed curve, per map
+    curve (slot) ascending that some of its samples are nearest to, `evaluate_overlap`."""
+    scene = room_with_pillar()
+    rng = np.random.default_rng(3)
+    cmap = CurveMap()
+    for pose in (Pose(-2.0, -1.0, 0.0), Pose(0.0, 0.0, 1.0), Pose(2.2, 1.2, -2.5)):
+        cmap.integrate(extract_curves(scan_of(scene, pose, rng), pose))
+    p = AssociationParams()
+    for pose in (Pose(-1.0, -0.5, 0.3), Pose(0.5, 1.5, 3.0), Pose(2.0, 1.3, 0.6)):
+        observed = extract_curves(
+            scan_of(scene, pose, rng), Pose(pose.x + 0.05, pose.y, pose.theta)
+        )
+        index = cmap._get_index()
+        expect = []
+        for i, c in enumerate(observed):
+            obs = ObservedSamples.of(c, p.spacing_m)
+            pr = index.project(obs.points, p.gate_m)
+            for slot in sorted(set(pr.slot.tolist()) - {-1}):
+                cid = int(index.ids[slot])
+                target = cmap._entries[cid].samples
+                m = evaluate_overlap(obs, Projection(*pr), pr.slot == slot, target, i, cid, p)
+                expect += [] if m is None else [m]
+        got = cmap.associate(observed)
+        assert len(got) == len(expect) > 0
+        for a, b in zip(got, expect):
+            for u, v in zip(a, b):
+                assert np.array_equal(u, v) if isinstance(u, np.ndarray) else u == v
 
 
 def test_nearest_gives_foot_distance_and_normal() -> None:

@@ -288,6 +288,91 @@ def _overlap_pairs(obs_points, foot, tangent, ok):  # noqa: ANN001,ANN202
     return a, b, c
 
 
+def tolerances(p: AssociationParams) -> tuple[tuple[float, ...], tuple[bool, bool]]:
+    """The thresholds of `p` as the compiled tests take them: (gate_m, cos(max_angle),
+    min_overlap_m, max_mean_distance_m, length_tol_m, length_tol_rel, end_tol_m) and (same_side,
+    strict_ends)."""
+    tol = (
+        p.gate_m,
+        math.cos(p.max_angle),
+        p.min_overlap_m,
+        p.max_mean_distance_m,
+        p.length_tol_m,
+        p.length_tol_rel,
+        p.end_tol_m,
+    )
+    return tol, (p.same_side, p.strict_ends)
+
+
+@numba.njit(cache=True)
+def overlap_test(
+    obs_s,
+    obs_t,
+    obs_points,
+    obs_real,
+    proj_s,
+    foot,
+    dist,
+    tangent,
+    clamped,
+    assigned,
+    map_length,
+    map_ends,
+    map_real,
+    tol,
+    flags,
+):  # noqa: ANN001,ANN201 - compiled arrays
+    """Tests 1-3 of the module doc over arrays (`evaluate_overlap`; `tolerances` gives tol and
+    flags): a (-1 when they fail), reversed, the mean and max distance, the overlap lengths on
+    both curves [m], the agreeing real-end pairs (E, 2, 2) and the overlap's points (`_overlap_pairs`).
+    `obs_real`, `map_real`: the curves' (start, end) real-end flags; `map_length` [m]."""
+    gate, cos_max, min_overlap, max_mean, length_tol, length_rel, end_tol = tol
+    same_side, strict = flags
+    a, b, ok, dot_sum, length_obs, mean_d, max_d = _overlap_core(
+        obs_s, obs_t, dist, clamped, assigned, tangent, gate, cos_max, min_overlap
+    )
+    rev = dot_sum < 0.0
+    length_map = abs(proj_s[b] - proj_s[a]) if a >= 0 else 0.0
+    passed = (
+        a >= 0
+        and not (rev and same_side)  # seen from the other side (module doc)
+        and not mean_d > max_mean  # test 1
+        and not abs(length_obs - length_map) > length_tol + length_rel * length_obs  # test 2
+    )
+    pairs = np.empty((0, 2, 2))
+    if passed:  # test 3
+        passed, pairs = _end_pairs(
+            obs_s,
+            obs_points,
+            obs_real,
+            proj_s,
+            map_length,
+            map_ends,
+            map_real,
+            a,
+            b,
+            rev,
+            end_tol,
+            strict,
+        )
+    if not passed:
+        ok[:] = False
+        a = -1
+    observed_points, map_points, map_normals = _overlap_pairs(obs_points, foot, tangent, ok)
+    return (
+        a,
+        rev,
+        mean_d,
+        max_d,
+        length_obs,
+        length_map,
+        pairs,
+        observed_points,
+        map_points,
+        map_normals,
+    )
+
+
 def evaluate_overlap(
     obs: ObservedSamples,
     proj: Projection,
@@ -301,88 +386,49 @@ def evaluate_overlap(
 
     `proj`: the observed samples projected on `target`; `assigned`: the samples for which `target`
     is the nearest map curve (a sample belongs to one wall only)."""
-    p = params
-    a, b, ok, dot_sum, length_obs, mean_d, max_d = _overlap_core(
+    a, rev, mean_d, max_d, length_obs, length_map, pairs, obs_pts, map_pts, map_nrm = overlap_test(
         obs.s,
         obs.tangents,
-        proj.distance,
-        proj.clamped,
-        assigned,
-        proj.tangent,
-        p.gate_m,
-        math.cos(p.max_angle),
-        p.min_overlap_m,
-    )
-    if a < 0:
-        return None
-    rev = bool(dot_sum < 0.0)
-    if rev and p.same_side:  # seen from the other side (module doc)
-        return None
-    length_obs, mean_d, max_d = float(length_obs), float(mean_d), float(max_d)
-    if mean_d > p.max_mean_distance_m:  # test 1
-        return None
-    length_map = float(abs(proj.s[b] - proj.s[a]))
-    if abs(length_obs - length_map) > p.length_tol_m + p.length_tol_rel * length_obs:  # test 2
-        return None
-    pairs = _end_test(obs, proj, target, a, b, rev, p)  # test 3
-    if pairs is None:
-        return None
-    observed_points, map_points, map_normals = _overlap_pairs(
-        obs.points, proj.foot, proj.tangent, ok
-    )
-    return Match(
-        observed=observed_index,
-        map_id=map_id,
-        observed_points=observed_points,
-        map_points=map_points,
-        map_normals=map_normals,
-        end_pairs=pairs,
-        mean_distance=mean_d,
-        max_distance=max_d,
-        overlap_observed_m=length_obs,
-        overlap_map_m=length_map,
-        reversed=rev,
-    )
-
-
-def _end_test(
-    obs: ObservedSamples,
-    proj: Projection,
-    target: CurveSamples,
-    a: int,
-    b: int,
-    rev: bool,
-    p: AssociationParams,
-) -> np.ndarray | None:
-    """The real-end test on both sides of the overlap a..b; the agreeing real-end pairs (E, 2, 2),
-    or None when `strict_ends` and one curve runs on past the other's real end (by > end_tol_m).
-
-    On each side, each curve reaches past the overlap's last sample by some arc length; the
-    difference tells which one ends first there."""
-    ok, pairs = _end_pairs(
-        obs.s,
         obs.points,
         (obs.curve.start_is_end, obs.curve.end_is_end),
         proj.s,
+        proj.foot,
+        proj.distance,
+        proj.tangent,
+        proj.clamped,
+        assigned,
         float(target.s[-1]),
         target.curve.endpoints,
         (target.curve.start_is_end, target.curve.end_is_end),
-        a,
-        b,
-        rev,
-        p.end_tol_m,
-        p.strict_ends,
+        *tolerances(params),
     )
-    return pairs if ok else None
+    if a < 0:
+        return None
+    return Match(
+        observed=observed_index,
+        map_id=map_id,
+        observed_points=obs_pts,
+        map_points=map_pts,
+        map_normals=map_nrm,
+        end_pairs=pairs,
+        mean_distance=float(mean_d),
+        max_distance=float(max_d),
+        overlap_observed_m=float(length_obs),
+        overlap_map_m=float(length_map),
+        reversed=bool(rev),
+    )
 
 
 @numba.njit(cache=True)
 def _end_pairs(
     obs_s, obs_points, obs_real, map_s, map_length, map_ends, map_real, a, b, rev, tol, strict
 ):  # noqa: ANN001,ANN202,E501
-    """`_end_test` over arrays (compiled: as Python it cost ~15 µs a match): whether it passed,
-    and the pairs. `map_s`: the observed samples' arc lengths on the map curve, `map_length` its
-    length [m]; `obs_real`, `map_real`: the (start, end) real-end flags; `tol` end_tol_m."""
+    """Test 3, the real-end test on both sides of the overlap a..b: whether it passed (not when
+    `strict` and one curve runs on past the other's real end by > `tol`), and the agreeing
+    real-end pairs (E, 2, 2). On each side, each curve reaches past the overlap's last sample by
+    some arc length; the difference tells which one ends first there. `map_s`: the observed
+    samples' arc lengths on the map curve, `map_length` its length [m]; `obs_real`, `map_real`:
+    the (start, end) real-end flags; `tol` end_tol_m."""
     out = np.empty((2, 2, 2))
     e = 0
     for side in range(2):

@@ -45,9 +45,10 @@ from bsplam.mapping.association import (
     Match,
     ObservedSamples,
     Projection,
-    evaluate_overlap,
     match_pair,
+    overlap_test,
     polyline_projection,
+    tolerances,
 )
 from bsplam.mapping.fitting import DEGREE, KNOT_SPACING_M, fit_spline, spline_points
 
@@ -119,6 +120,10 @@ class _Index:
         self.first[ends - np.array(counts)] = True
         self.last[ends - 1] = True
         self._grid = PointGrid(self.points, NEAREST_CELL)
+        # per slot, what the end test reads: length [m], end points (2, 2), real-end flags (2,)
+        self.length = np.array([c.s[-1] for c in samples])
+        self.ends = np.array([c.curve.endpoints for c in samples])
+        self.real = np.array([(c.curve.start_is_end, c.curve.end_is_end) for c in samples])
 
     @cached_property
     def tree(self) -> cKDTree:
@@ -167,6 +172,86 @@ def _gated_projection(P, j, pts, s, first, last, slot_of, max_distance):  # noqa
             dist[k] = np.inf
             clamped[k] = False
     return slot, out_s, foot, dist, tan, clamped
+
+
+@numba.njit(cache=True)
+def _match_all(
+    bounds,
+    obs_s,
+    obs_t,
+    obs_points,
+    obs_real,
+    proj,
+    map_length,
+    map_ends,
+    map_real,
+    tol,
+    flags,
+):  # noqa: ANN001,ANN202
+    """`overlap_test` of each observed curve (samples bounds[i]:bounds[i + 1], real-end flags
+    obs_real[i]) against each map curve (slot) some of its samples are nearest to, slots
+    ascending; the matches as (observed, slot, reversed) (M, 3), (mean, max distance, overlap on
+    observed, on map) (M, 4), their points (observed, map, map normals) in rows rows[k]:rows[k + 1]
+    and end pairs in end_rows[k]:end_rows[k + 1] (compiled: as Python, ~25 µs a candidate)."""
+    slot, proj_s, foot, dist, tangent, clamped = proj
+    n = len(obs_s)
+    info = np.empty((n, 3), dtype=np.int64)
+    lengths = np.empty((n, 4))
+    pts = np.empty((3, n, 2))
+    ends = np.empty((2 * n, 2, 2))
+    rows = np.zeros(n + 1, dtype=np.int64)
+    end_rows = np.zeros(n + 1, dtype=np.int64)
+    seen = np.zeros(len(map_length), dtype=np.bool_)
+    m = 0
+    for i in range(len(bounds) - 1):
+        r0, r1 = bounds[i], bounds[i + 1]
+        seen[:] = False
+        for k in range(r0, r1):
+            if slot[k] >= 0:
+                seen[slot[k]] = True
+        for sl in range(len(seen)):
+            if not seen[sl]:
+                continue
+            a, rev, mean_d, max_d, length_obs, length_map, pairs, op, mp, mn = overlap_test(
+                obs_s[r0:r1],
+                obs_t[r0:r1],
+                obs_points[r0:r1],
+                obs_real[i],
+                proj_s[r0:r1],
+                foot[r0:r1],
+                dist[r0:r1],
+                tangent[r0:r1],
+                clamped[r0:r1],
+                slot[r0:r1] == sl,
+                map_length[sl],
+                map_ends[sl],
+                map_real[sl],
+                tol,
+                flags,
+            )
+            if a < 0:
+                continue
+            info[m, 0], info[m, 1], info[m, 2] = i, sl, rev
+            lengths[m, 0], lengths[m, 1] = mean_d, max_d
+            lengths[m, 2], lengths[m, 3] = length_obs, length_map
+            q, e = rows[m], end_rows[m]
+            pts[0, q : q + len(op)] = op
+            pts[1, q : q + len(op)] = mp
+            pts[2, q : q + len(op)] = mn
+            ends[e : e + len(pairs)] = pairs
+            rows[m + 1], end_rows[m + 1] = q + len(op), e + len(pairs)
+            m += 1
+    q, e = rows[m], end_rows[m]
+    return (
+        info[:m],
+        lengths[:m],
+        pts[0, :q],
+        pts[1, :q],
+        pts[2, :q],
+        rows[: m + 1],
+        ends[:e],
+        end_rows[: m + 1],
+    )
 
 
 class CurveMap:
@@ -225,22 +310,27 @@ class CurveMap:
         if index is None or not observed:
             return []
         samples = [ObservedSamples.of(c, p.spacing_m) for c in observed]
-        proj = index.project(np.concatenate([o.points for o in samples]), p.gate_m)
-        slots = proj.slot.tolist()  # the slots as a list: sets of its slices cost no numpy call
-        matches = []
-        start = 0
-        for i, obs in enumerate(samples):
-            rows = slice(start, start + len(obs.s))
-            start += len(obs.s)
-            pr = Projection(*(a[rows] for a in proj))
-            for slot in sorted(set(slots[rows]) - {-1}):  # np.unique: 3× the cost
-                cid = int(index.ids[slot])
-                m = evaluate_overlap(
-                    obs, pr, pr.slot == slot, self._entries[cid].samples, i, cid, p
-                )
-                if m is not None:
-                    matches.append(m)
-        return matches
+        points = np.concatenate([o.points for o in samples])
+        proj = index.project(points, p.gate_m)
+        info, lengths, obs_pts, map_pts, map_nrm, rows, ends, end_rows = _match_all(
+            np.cumsum([0] + [len(o.s) for o in samples]),
+            np.concatenate([o.s for o in samples]),
+            np.concatenate([o.tangents for o in samples]),
+            points,
+            np.array([(c.start_is_end, c.end_is_end) for c in observed]),
+            proj,
+            index.length,
+            index.ends,
+            index.real,
+            *tolerances(p),
+        )
+        ids, rows, end_rows = index.ids.tolist(), rows.tolist(), end_rows.tolist()
+        return [
+            Match(i, ids[slot], obs_pts[a:b], map_pts[a:b], map_nrm[a:b], ends[c:d], *v, bool(rev))
+            for (i, slot, rev), v, a, b, c, d in zip(
+                info.tolist(), lengths.tolist(), rows, rows[1:], end_rows, end_rows[1:]
+            )
+        ]
 
     def nearest(self, points: np.ndarray, max_distance: float = math.inf) -> NearestOnMap:
         """The closest map-curve point to each (K, 2) point within `max_distance` [m]."""
