@@ -126,7 +126,8 @@ class Replayer:
         self.origin: Pose | None = None  # first odometry pose: the start frame's origin
         self.last_odom: Pose | None = None
         self.last_keyframe: Pose | None = None
-        self.keyframes: list[Keyframe] = []  # the map updates, for the loop closure
+        self.keyframe_count = 0  # map updates
+        self.keyframes: list[Keyframe] = []  # ...kept for the loop closure (with `loop_closure`)
         self.status: Counter[str] = Counter()
         self.diagnostics: list[tuple] = []  # one DIAGNOSTIC_COLUMNS row per localized scan
         self.times: list[float] = []
@@ -193,8 +194,11 @@ class Replayer:
                 return
         self.curve_map.integrate([c.transformed(pose) for c in observed])
         self.last_keyframe = pose
-        odom = self.origin.between(rec.odom_pose)
-        self.keyframes.append(Keyframe(len(self.times), pose, odom, rec.scan, 0, tuple(observed)))
+        self.keyframe_count += 1
+        if self.options.loop_closure:
+            odom = self.origin.between(rec.odom_pose)
+            kf = Keyframe(len(self.times), pose, odom, rec.scan, 0, tuple(observed))
+            self.keyframes.append(kf)
 
     def _map(self, rec: LogRecord) -> None:
         self.grid.add_scan(self.pose, rec.scan)
@@ -307,7 +311,7 @@ def _result(
         diagnostics=system.diagnostics,
         extra={
             "odometry_only": options.odometry_only,
-            "keyframes": len(system.keyframes),
+            "keyframes": system.keyframe_count,
             "localization": dict(sorted(system.status.items())),
         },
     )
