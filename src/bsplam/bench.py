@@ -353,8 +353,10 @@ def bench_localize(opts: BenchOptions) -> dict:
     `lirmm` scan against the curve map built along a short drive from the start (a turn in the
     lobby, 3.9 m south, a turn, 2 m east along the south corridor; curves integrated every 0.5 m
     or 0.5 rad at the corrected pose). Every scan of the drive is timed again on the final map,
-    from the pose the drive had before it, with freshly built observed curves (no cached
-    splines); the scan's feature extraction is `features_ms_per_scan`, not counted here.
+    from the pose the drive had before it, with freshly built observed curves as
+    `extract_curves` hands them over (their control-polygon length, which the fit measures, but
+    no cached spline or sampling); the feature extraction is `features_ms_per_scan`, not counted
+    here.
     """
     from bsplam.geometry.curve import Curve
     from bsplam.io.worldfile import load_world
@@ -395,7 +397,14 @@ def bench_localize(opts: BenchOptions) -> dict:
     for _ in range(1 if opts.quick else 3):
         for before, delta, scan, observed in records:
             fresh = [
-                Curve(c.degree, c.knots, c.control_points, c.start_is_end, c.end_is_end)
+                Curve.fitted(
+                    c.degree,
+                    c.knots,
+                    c.control_points,
+                    c.polygon_length,
+                    c.start_is_end,
+                    c.end_is_end,
+                )
                 for c in observed
             ]
             loc.pose = before

@@ -18,6 +18,7 @@ from bsplam.mapping.association import (
     CurveSamples,
     ObservedSamples,
     match_pair,
+    sample_observed,
 )
 from bsplam.mapping.curvemap import CurveMap
 from bsplam.mapping.fitting import extract_curves, fit_points
@@ -168,3 +169,19 @@ def test_matches_its_own_wall_for_the_known_bad_noise_draw() -> None:
     observed = extract_curves(scan_of(CORRIDOR, true, np.random.default_rng(311)), true)
     matched = {m.observed for m in cmap.associate(observed)}
     assert {i for i, c in enumerate(observed) if c.length > 1.0} <= matched
+
+
+def test_sample_observed_stacks_each_curves_samples_bit_for_bit() -> None:
+    """The association's one-call sampling of all observed curves gives, row for row, what
+    `ObservedSamples.of` gives curve by curve (arc lengths, points, chord directions)."""
+    curves = [c for pose in ALONG[:3] for c in extract_curves(scan_of(CORRIDOR, pose), pose)]
+    assert len(curves) >= 3
+    p = AssociationParams()
+    bounds, s, pts, dirs = sample_observed(curves, p.spacing_m)
+    assert bounds[0] == 0 and bounds[-1] == len(s) == len(pts) == len(dirs)
+    for k, c in enumerate(curves):
+        one = ObservedSamples.of(c, p.spacing_m)
+        rows = slice(bounds[k], bounds[k + 1])
+        assert np.array_equal(s[rows], one.s)
+        assert np.array_equal(pts[rows], one.points)
+        assert np.array_equal(dirs[rows], one.tangents)

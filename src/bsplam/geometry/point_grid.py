@@ -19,6 +19,8 @@ BORDER_SLACK = 1e-9  # [m] a sample may sit this far on the wrong side of its ce
 # bucketing's floor division rounds; coordinates of 1 km err by ~1e-13 m)
 WINDOW_MARGIN = 4.0  # [m] the bucketed window reaches this beyond the queried disc, so a robot
 # moving at 0.4 m/s re-buckets every ~10 s, not every scan
+HINT_SLACK = 1.0 + 1e-9  # a hinted sample's squared distance is bounded this much above itself,
+# so that the search finds it again (strictly nearer than the bound) unless something is nearer
 
 
 @numba.njit(cache=True)
@@ -37,41 +39,59 @@ def _scan_cell(qx, qy, qnx, qny, min_cos, pts, nrm, start, c, best, bi):  # noqa
     return best, bi
 
 
+@numba.njit(cache=True, inline="always")
+def _scan_cell_if_near(
+    qx, qy, qnx, qny, min_cos, pts, nrm, start, oy, cell, ny, ix, iy, gx2, best, bi
+):  # noqa: ANN001,ANN202,E501
+    """`_scan_cell` of cell (ix, iy), skipped when it lies at least as far as `best` (squared):
+    its column's squared distance `gx2` plus its row's, less the slack, cannot hold a strictly
+    nearer sample."""
+    gy = max(oy + iy * cell - qy, qy - (oy + (iy + 1) * cell), 0.0) - BORDER_SLACK
+    if gx2 + (gy * gy if gy > 0.0 else 0.0) >= best:
+        return best, bi
+    return _scan_cell(qx, qy, qnx, qny, min_cos, pts, nrm, start, ix * ny + iy, best, bi)
+
+
 @numba.njit(cache=True)
-def _ring_search(qx, qy, qnx, qny, min_cos, nrm, pts, start, ox, oy, cell, nx, ny, gate):  # noqa: ANN001,ANN202,E501
-    """Cells visited ring by ring around the query's cell; the search stops once the next ring
+def _ring_search(qx, qy, qnx, qny, min_cos, nrm, pts, start, ox, oy, cell, nx, ny, gate, bound2):  # noqa: ANN001,ANN202,E501
+    """Cells visited ring by ring around the query's cell for the first sample strictly nearer
+    than √`bound2` (≤ `gate`) and nearest of all, in visiting order; the search stops once the next ring
     cannot hold anything nearer: ring R+1 lies beyond the (2R+1)² block around the query's cell,
     R cells plus the query's distance to its own cell's border away (less BORDER_SLACK for the
     rounding of the bucketing), and a sample only replaces a strictly nearer one. A point on a
-    wall costs 1 to 9 cells whatever the gate."""
+    wall costs 1 to 9 cells whatever the gate. Within a ring, columns in ascending x, each
+    column's cells in ascending y (the ring's two full columns, then the top and bottom cells of
+    the others); a column as far as the best so far is skipped whole."""
     reach = int(math.ceil(gate / cell))
     cx = int(math.floor((qx - ox) / cell))
     cy = int(math.floor((qy - oy) / cell))
     cx0 = ox + cx * cell
     cy0 = oy + cy * cell
     inner = min(qx - cx0, cx0 + cell - qx, qy - cy0, cy0 + cell - qy) - BORDER_SLACK
-    best = gate * gate
+    best = bound2
     bi = -1
     for ring in range(reach + 1):
         x0, x1, y0, y1 = cx - ring, cx + ring, cy - ring, cy + ring
+        lo, hi = max(y0, 0), min(y1, ny - 1)
         for ix in range(max(x0, 0), min(x1, nx - 1) + 1):
-            # the column's distance to the query, less the slack: a cell at least as far as the
-            # best so far cannot hold a strictly nearer sample and is skipped
+            # the column's distance to the query, less the slack
             gx = max(ox + ix * cell - qx, qx - (ox + (ix + 1) * cell), 0.0) - BORDER_SLACK
             gx2 = gx * gx if gx > 0.0 else 0.0
-            if ix in (x0, x1):  # the ring's two full columns
-                lo, hi, step = max(y0, 0), min(y1, ny - 1), 1
-            else:  # top and bottom cells only
-                lo, hi, step = y0, y1, y1 - y0
-            for iy in range(lo, hi + 1, step):
-                if iy < 0 or iy >= ny:
-                    continue
-                gy = max(oy + iy * cell - qy, qy - (oy + (iy + 1) * cell), 0.0) - BORDER_SLACK
-                if gx2 + (gy * gy if gy > 0.0 else 0.0) >= best:
-                    continue
-                best, bi = _scan_cell(
-                    qx, qy, qnx, qny, min_cos, pts, nrm, start, ix * ny + iy, best, bi
-                )
+            if gx2 >= best:
+                continue
+            if ix in (x0, x1):
+                for iy in range(lo, hi + 1):
+                    best, bi = _scan_cell_if_near(
+                        qx, qy, qnx, qny, min_cos, pts, nrm, start, oy, cell, ny, ix, iy, gx2,
+                        best, bi,
+                    )  # fmt: skip
+            else:
+                for iy in (y0, y1):
+                    if 0 <= iy < ny:
+                        best, bi = _scan_cell_if_near(
+                            qx, qy, qnx, qny, min_cos, pts, nrm, start, oy, cell, ny, ix, iy,
+                            gx2, best, bi,
+                        )  # fmt: skip
         if bi >= 0:
             if best <= (ring * cell) ** 2:
                 break
@@ -82,21 +102,37 @@ def _ring_search(qx, qy, qnx, qny, min_cos, nrm, pts, start, ox, oy, cell, nx, n
 
 
 @numba.njit(cache=True)
-def grid_nearest_facing(qx, qy, qnx, qny, min_cos, nrm, pts, start, ox, oy, cell, nx, ny, gate):  # noqa: ANN001,ANN201,E501
+def grid_nearest_facing(
+    qx, qy, qnx, qny, min_cos, nrm, pts, start, ox, oy, cell, nx, ny, gate, hint
+):  # noqa: ANN001,ANN201,E501
     """`grid_nearest_one` among the samples whose normal agrees with the query's unit normal
     (qnx, qny) up to sign (|cos| ≥ `min_cos`); a zero query normal (unknown) accepts every sample.
     A laser point on one wall then never pairs with the end of a wall meeting it at right angles
-    (a T-junction seen from the other side), which would tell the pose along the first wall."""
+    (a T-junction seen from the other side), which would tell the pose along the first wall.
+
+    `hint`: a sample likely to be the answer (the refinement's last pairing of the point), or -1.
+    When it qualifies, a bound just beyond its distance prunes the search from the first ring;
+    the answer stays the same sample (the first nearest in visiting order, which the hint can
+    only tie, never beat)."""
     if qnx == 0.0 and qny == 0.0:
         min_cos = 0.0
-    return _ring_search(qx, qy, qnx, qny, min_cos, nrm, pts, start, ox, oy, cell, nx, ny, gate)
+    bound2 = gate * gate
+    if hint >= 0 and (min_cos <= 0.0 or abs(nrm[hint, 0] * qnx + nrm[hint, 1] * qny) >= min_cos):
+        dx = pts[hint, 0] - qx
+        dy = pts[hint, 1] - qy
+        bound2 = min(bound2, (dx * dx + dy * dy) * HINT_SLACK + 1e-300)
+    return _ring_search(
+        qx, qy, qnx, qny, min_cos, nrm, pts, start, ox, oy, cell, nx, ny, gate, bound2
+    )
 
 
 @numba.njit(cache=True)
 def grid_nearest_one(qx, qy, pts, start, ox, oy, cell, nx, ny, gate):  # noqa: ANN001,ANN201
     """Index of the nearest bucketed sample within `gate` of (qx, qy) and its squared distance
     (-1 when none). Compiled; the refinement calls it from its own loop."""
-    return _ring_search(qx, qy, 0.0, 0.0, 0.0, pts, pts, start, ox, oy, cell, nx, ny, gate)
+    return _ring_search(
+        qx, qy, 0.0, 0.0, 0.0, pts, pts, start, ox, oy, cell, nx, ny, gate, gate * gate
+    )
 
 
 @numba.njit(cache=True)

@@ -287,8 +287,8 @@ def _refine_loop(
             wy = sn * P[k, 0] + cs * P[k, 1] + x[1]
             qx = cs * Q[k, 0] - sn * Q[k, 1]
             qy = sn * Q[k, 0] + cs * Q[k, 1]
-            m, _ = grid_nearest_facing(
-                wx, wy, qx, qy, MIN_NORMAL_COS, nrm, pts, start, ox, oy, cell, nx, ny, gate
+            m, _ = grid_nearest_facing(  # the last round's pair as the hint
+                wx, wy, qx, qy, MIN_NORMAL_COS, nrm, pts, start, ox, oy, cell, nx, ny, gate, pair[k]
             )
             pair[k] = m
             if m >= 0:

@@ -25,6 +25,7 @@ nearest sample (a KD-tree) refined on the two polyline segments beside it.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from typing import NamedTuple
@@ -34,7 +35,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from bsplam.geometry.curve import Curve
-from bsplam.mapping.fitting import sample_curve, sample_curve_points
+from bsplam.mapping.fitting import arc_points, sample_curve, sample_curve_points
 
 MAP_SPACING_M = 0.05  # [m] map curve samples: the chord then strays < 1.3 mm from a 0.25 m-radius
 # pillar (Δs²/8R), well under the laser noise
@@ -198,6 +199,47 @@ class ObservedSamples(NamedTuple):
     def of(curve: Curve, spacing: float) -> ObservedSamples:
         s, pts = sample_curve_points(curve, spacing)
         return ObservedSamples(curve, s, pts, _chord_directions(pts))
+
+
+def sample_observed(
+    curves: Sequence[Curve], spacing: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """`ObservedSamples.of` of each curve, concatenated in one compiled call: row offsets
+    (n + 1,), arc lengths s [m], points (K, 2) and chord directions (K, 2)."""
+    knots = [np.asarray(c.knots, dtype=float) for c in curves]
+    ctrl = [np.asarray(c.control_points, dtype=float) for c in curves]
+    return _sample_all(
+        np.concatenate(knots),
+        np.cumsum([0] + [len(t) for t in knots]),
+        np.concatenate(ctrl),
+        np.cumsum([0] + [len(P) for P in ctrl]),
+        np.array([c.degree for c in curves], dtype=np.int64),
+        float(spacing),
+    )
+
+
+@numba.njit(cache=True)
+def _sample_all(knots, knot_rows, ctrl, ctrl_rows, degrees, spacing):  # noqa: ANN001,ANN202
+    """`sample_observed` of the curves whose knots and control points are stacked (rows
+    [rows[i], rows[i + 1]) the i-th curve's)."""
+    n = len(degrees)
+    parts = []
+    bounds = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        t = np.ascontiguousarray(knots[knot_rows[i] : knot_rows[i + 1]])
+        P = np.ascontiguousarray(ctrl[ctrl_rows[i] : ctrl_rows[i + 1]])
+        s, _, pts = arc_points(t, P, degrees[i], spacing)
+        parts.append((s, pts, _chord_directions(pts)))
+        bounds[i + 1] = bounds[i] + len(s)
+    s_all = np.empty(bounds[n])
+    pts_all = np.empty((bounds[n], 2))
+    dir_all = np.empty((bounds[n], 2))
+    for i in range(n):
+        s, pts, d = parts[i]
+        s_all[bounds[i] : bounds[i + 1]] = s
+        pts_all[bounds[i] : bounds[i + 1]] = pts
+        dir_all[bounds[i] : bounds[i + 1]] = d
+    return bounds, s_all, pts_all, dir_all
 
 
 @numba.njit(cache=True)

@@ -48,6 +48,7 @@ from bsplam.mapping.association import (
     match_pair,
     overlap_test,
     polyline_projection,
+    sample_observed,
     tolerances,
 )
 from bsplam.mapping.fitting import DEGREE, KNOT_SPACING_M, fit_spline, spline_points
@@ -309,13 +310,12 @@ class CurveMap:
         index = self._get_index()
         if index is None or not observed:
             return []
-        samples = [ObservedSamples.of(c, p.spacing_m) for c in observed]
-        points = np.concatenate([o.points for o in samples])
+        bounds, obs_s, points, obs_t = sample_observed(observed, p.spacing_m)
         proj = index.project(points, p.gate_m)
         info, lengths, obs_pts, map_pts, map_nrm, rows, ends, end_rows = _match_all(
-            np.cumsum([0] + [len(o.s) for o in samples]),
-            np.concatenate([o.s for o in samples]),
-            np.concatenate([o.tangents for o in samples]),
+            bounds,
+            obs_s,
+            obs_t,
             points,
             np.array([(c.start_is_end, c.end_is_end) for c in observed]),
             proj,

@@ -143,7 +143,7 @@ def _derivative(t: np.ndarray, P: np.ndarray, p: int, u: np.ndarray) -> np.ndarr
 
 
 @numba.njit(cache=True)
-def _arc_points(t: np.ndarray, P: np.ndarray, p: int, spacing: float):  # noqa: ANN202
+def arc_points(t: np.ndarray, P: np.ndarray, p: int, spacing: float):  # noqa: ANN202
     """Arc lengths, parameters and points every ~`spacing` of arc length, ends included."""
     u0 = t[p]
     u1 = t[len(t) - p - 1]
@@ -169,7 +169,7 @@ def _arc_points(t: np.ndarray, P: np.ndarray, p: int, spacing: float):  # noqa: 
 @numba.njit(cache=True)
 def _arc_samples(t: np.ndarray, P: np.ndarray, p: int, spacing: float):  # noqa: ANN202
     """Arc lengths, points and unit tangents every ~`spacing` of arc length, ends included."""
-    s, u, pts = _arc_points(t, P, p, spacing)
+    s, u, pts = arc_points(t, P, p, spacing)
     d = _derivative(t, P, p, u)
     for i in range(len(u)):
         norm = math.hypot(d[i, 0], d[i, 1])
@@ -197,7 +197,7 @@ def sample_curve(curve: Curve, spacing: float) -> tuple[np.ndarray, np.ndarray, 
 
 def sample_curve_points(curve: Curve, spacing: float) -> tuple[np.ndarray, np.ndarray]:
     """`sample_curve`'s arc lengths and points, without the tangents (a third of its cost)."""
-    s, _, pts = _arc_points(*_spline_arrays(curve), float(spacing))
+    s, _, pts = arc_points(*_spline_arrays(curve), float(spacing))
     return s, pts
 
 
