@@ -77,7 +77,7 @@ def test_grid_nearest_facing_is_the_brute_force_nearest_facing_sample(
         a = rng.uniform(-math.pi, math.pi)
         qn = np.zeros(2) if k % 5 == 0 else np.array([math.cos(a), math.sin(a)])
         j, d2 = grid_nearest_facing(
-            q[0], q[1], qn[0], qn[1], min_cos, nrm, pts, start, ox, oy, cell, nx, ny, gate
+            q[0], q[1], qn[0], qn[1], min_cos, nrm, pts, start, ox, oy, cell, nx, ny, gate, -1
         )
         d_all = np.hypot(*(pts - q).T)
         if qn.any():
