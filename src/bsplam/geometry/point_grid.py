@@ -55,10 +55,11 @@ def _scan_cell_if_near(
 @numba.njit(cache=True)
 def _ring_search(qx, qy, qnx, qny, min_cos, nrm, pts, start, ox, oy, cell, nx, ny, gate, bound2):  # noqa: ANN001,ANN202,E501
     """Cells visited ring by ring around the query's cell for the first sample strictly nearer
-    than √`bound2` (≤ `gate`) and nearest of all, in visiting order; the search stops once the next ring
-    cannot hold anything nearer: ring R+1 lies beyond the (2R+1)² block around the query's cell,
-    R cells plus the query's distance to its own cell's border away (less BORDER_SLACK for the
-    rounding of the bucketing), and a sample only replaces a strictly nearer one. A point on a
+    than √`bound2` (≤ `gate`) and nearest of all, in visiting order; the search stops once the
+    next ring cannot hold anything nearer: ring R+1 lies beyond the (2R+1)² block around the
+    query's cell, R cells plus the query's distance to its own cell's border away (less
+    BORDER_SLACK for the rounding of the bucketing), and a sample only replaces a strictly nearer
+    one. A point on a
     wall costs 1 to 9 cells whatever the gate. Within a ring, columns in ascending x, each
     column's cells in ascending y (the ring's two full columns, then the top and bottom cells of
     the others); a column as far as the best so far is skipped whole."""
@@ -117,6 +118,8 @@ def grid_nearest_facing(
     if qnx == 0.0 and qny == 0.0:
         min_cos = 0.0
     bound2 = gate * gate
+    # the hint's test and distance are `_scan_cell`'s own arithmetic (kept inline there: a shared
+    # helper cost the refinement ~7 %); + 1e-300: a hint at the query's very spot stays below
     if hint >= 0 and (min_cos <= 0.0 or abs(nrm[hint, 0] * qnx + nrm[hint, 1] * qny) >= min_cos):
         dx = pts[hint, 0] - qx
         dy = pts[hint, 1] - qy
