@@ -59,10 +59,9 @@ def _ring_search(qx, qy, qnx, qny, min_cos, nrm, pts, start, ox, oy, cell, nx, n
     next ring cannot hold anything nearer: ring R+1 lies beyond the (2R+1)² block around the
     query's cell, R cells plus the query's distance to its own cell's border away (less
     BORDER_SLACK for the rounding of the bucketing), and a sample only replaces a strictly nearer
-    one. A point on a
-    wall costs 1 to 9 cells whatever the gate. Within a ring, columns in ascending x, each
-    column's cells in ascending y (the ring's two full columns, then the top and bottom cells of
-    the others); a column as far as the best so far is skipped whole."""
+    one. A point on a wall costs 1 to 9 cells whatever the gate. Within a ring, columns in
+    ascending x, each column's cells in ascending y (the ring's two full columns, then the top and
+    bottom cells of the others); a column as far as the best so far is skipped whole."""
     reach = int(math.ceil(gate / cell))
     cx = int(math.floor((qx - ox) / cell))
     cy = int(math.floor((qy - oy) / cell))
