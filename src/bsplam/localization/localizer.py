@@ -32,6 +32,7 @@ from bsplam.geometry.se2 import Pose
 from bsplam.localization.curve_index import CurveIndex
 from bsplam.localization.odometry_calibration import OdometryScale
 from bsplam.localization.refine import (
+    DEGENERATE_LEVER,
     DEGENERATE_RATIO,
     END_WEIGHT,
     ROTATION_SCALE,
@@ -303,6 +304,7 @@ def graph_correction(
     iterations: int,
     threshold: float,
     ratio: float = 0.0,
+    lever: float = DEGENERATE_LEVER,
 ) -> tuple[Pose, int, tuple[np.ndarray, np.ndarray]]:
     """The paper's correction: the observed curves, in the map frame at the pose, are associated
     with the map curves (`CurveMap.associate`: overlap, lengths, end points); eq. 3 then eq. 4-5
@@ -311,7 +313,8 @@ def graph_correction(
 
     Closest-point pairs carry no information along a wall, and eq. 4-5 can slide the pose along
     one anywhere: each correction is kept only along the directions the pairs observe (eigenvalue
-    of their information ≥ `threshold` and ≥ `ratio` × the largest, as in the refinement). Returns the pose, how many observed
+    of their information ≥ `threshold` and ≥ `ratio` × the largest, that capped at `lever`, as in
+    the refinement: `eigen_analysis`). Returns the pose, how many observed
     curves matched, and the associated real ends as anchors for the refinement (observed ends in
     the robot frame, map ends), all from the last association."""
     pose = predicted
@@ -333,7 +336,7 @@ def graph_correction(
         if len(ref) < 2 or min(_extent(ref), _extent(cur)) < MIN_GRAPH_EXTENT:
             break
         T = align_graphs(ref, cur)  # ref ≈ T(cur): eq. 3 (e_θ*), eq. 4-5 (e_x*, e_y*)
-        _, V, obs = eigen_analysis(pairs.information(pose), threshold, ratio)
+        _, V, obs = eigen_analysis(pairs.information(pose), threshold, ratio, lever)
         moved = project_onto_observable(pose, T.compose(pose), V, obs)
         step = pose.between(moved)
         pose = moved
@@ -417,6 +420,7 @@ def correct(
         p.coarse_iterations,
         p.refine.degenerate_eigenvalue,
         p.refine.degenerate_ratio,
+        p.refine.degenerate_lever,
     )
     normals = point_normals(points)
     ref = refine(points, start, predicted, view.dense, p.refine, anchors, normals)

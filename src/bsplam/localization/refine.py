@@ -47,6 +47,14 @@ DEGENERATE_RATIO = 0.02  # pose tracking (`LocalizerParams`): a direction with l
 # there again: the estimate walked metres round the curves world's apse), not the structure, and
 # the prediction (one step of odometry, millimetres) is the better guess; a door jamb's or wall
 # end's few points stay above it. 0 by default: a map-to-map fit (kidnap merge) has no such prior.
+DEGENERATE_LEVER = 4.0  # [m] in the ratio rule the best direction's information counts at most
+# as that of every paired point at this lever (LEVER² × the translational trace H_xx + H_yy): the
+# 2 % was set with the simulated URG-04LX's 4 m range, where rotation can never outweigh that
+# (the largest share seen, λ_max / trace ≈ 4.7 over 9 000 lirmm, curves and hall fits). A
+# long-range laser's far points give rotation a lever of tens of metres: the clinic log's 81.9 m
+# SICK put ~8 000 equivalent points on rotation in its first corridor and 10-25 on each
+# translation, and the uncapped rule left both translations to the odometry in 1 078 of its
+# first 1 200 scans (73 with the cap), mapping that corridor's walls as a fan of copies
 CONVERGED_STEP = 1e-6  # [m | rad] stop when a round at the tightest gate moves less than this
 SETTLED_STEP = 1e-3  # [m | rad] a wider round that moves less than this jumps to the tightest gate:
 # the pairs cannot change much any more, and a converged wide-gate fit is not the tight one
@@ -103,6 +111,7 @@ class RefineParams:
     inner_steps: int = INNER_STEPS
     degenerate_eigenvalue: float = DEGENERATE_EIGENVALUE
     degenerate_ratio: float = 0.0  # DEGENERATE_RATIO for tracking
+    degenerate_lever: float = DEGENERATE_LEVER
 
 
 @numba.njit(cache=True)
@@ -228,11 +237,18 @@ def _scaled_eigh(H, scale):  # noqa: ANN001,ANN202
 
 
 @numba.njit(cache=True)
-def _observable_step(H, g, threshold, ratio, scale):  # noqa: ANN001,ANN202
-    """The Gauss–Newton step −H⁺g restricted to the eigen-directions with eigenvalue ≥ threshold
-    and ≥ ratio × the largest."""
+def _cutoff(lam, H, threshold, ratio, lever, scale):  # noqa: ANN001,ANN202
+    """The smallest observable eigenvalue (scaled coordinates): `threshold`, and `ratio` × the
+    largest eigenvalue capped at (lever / ROTATION_SCALE)² × (H_xx + H_yy) (DEGENERATE_LEVER)."""
+    best = min(lam[2], (lever / scale[2]) ** 2 * (H[0, 0] + H[1, 1]))
+    return max(threshold, ratio * best)
+
+
+@numba.njit(cache=True)
+def _observable_step(H, g, threshold, ratio, lever, scale):  # noqa: ANN001,ANN202
+    """The Gauss–Newton step −H⁺g restricted to the eigen-directions with eigenvalue ≥ `_cutoff`."""
     lam, V = _scaled_eigh(H, scale)
-    threshold = max(threshold, ratio * lam[2])
+    threshold = _cutoff(lam, H, threshold, ratio, lever, scale)
     step = np.zeros(3)
     for e in range(3):
         if lam[e] >= threshold:
@@ -264,6 +280,7 @@ def _refine_loop(
     inner,
     threshold,
     ratio,
+    lever,
     scale,
 ):  # noqa: ANN001,ANN202
     """Rounds of (pair each point with its nearest sample within the gate whose normal agrees with
@@ -300,7 +317,7 @@ def _refine_loop(
         for _ in range(inner):
             H, g, _, _ = _normal_equations(P, x, pts, nrm, pair, c)
             _add_anchors(A, B, x, c, aw, H, g)
-            dx = _observable_step(H, g, threshold, ratio, scale)
+            dx = _observable_step(H, g, threshold, ratio, lever, scale)
             x += dx
             moved = max(moved, np.max(np.abs(dx)))
         if i == last:
@@ -324,13 +341,14 @@ def _max_norm(P):  # noqa: ANN001,ANN202
 
 
 def eigen_analysis(
-    H: np.ndarray, threshold: float, ratio: float = 0.0
+    H: np.ndarray, threshold: float, ratio: float = 0.0, lever: float = DEGENERATE_LEVER
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eigenvalues (ascending), eigenvectors (columns) of H in scaled coordinates, observable flags
-    (eigenvalue ≥ threshold and ≥ ratio × the largest). Compiled: numpy's eigh of a 3 × 3 costs
-    ~4× the LAPACK call it wraps."""
-    lam, V = _scaled_eigh(np.ascontiguousarray(H, dtype=float), _SCALE)
-    return lam, V, lam >= max(threshold, ratio * lam[-1])
+    (eigenvalue ≥ threshold and ≥ ratio × the largest, that capped at lever² [m²] × H_xx + H_yy).
+    Compiled: numpy's eigh of a 3 × 3 costs ~4× the LAPACK call it wraps."""
+    H = np.ascontiguousarray(H, dtype=float)
+    lam, V = _scaled_eigh(H, _SCALE)
+    return lam, V, lam >= _cutoff(lam, H, threshold, ratio, lever, _SCALE)
 
 
 def project_onto_observable(
@@ -395,6 +413,7 @@ def refine(
             p.inner_steps,
             p.degenerate_eigenvalue,
             p.degenerate_ratio,
+            p.degenerate_lever,
             _SCALE,
         )
         if used < MIN_USED_POINTS:
@@ -404,6 +423,6 @@ def refine(
             and abs(x[2] - x0[2]) < REPASS_MOVE[1]
         ):
             break
-    lam, V, obs = eigen_analysis(H, p.degenerate_eigenvalue, p.degenerate_ratio)
+    lam, V, obs = eigen_analysis(H, p.degenerate_eigenvalue, p.degenerate_ratio, p.degenerate_lever)
     pose = project_onto_observable(prior, Pose.from_array(x), V, obs)
     return Refinement(pose, used, n_in, math.sqrt(sr2 / used), H, lam, V, obs)
