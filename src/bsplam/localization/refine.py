@@ -49,8 +49,9 @@ DEGENERATE_RATIO = 0.02  # pose tracking (`LocalizerParams`): a direction with l
 # end's few points stay above it. 0 by default: a map-to-map fit (kidnap merge) has no such prior.
 DEGENERATE_LEVER = 4.0  # [m] in the ratio rule the best direction's information counts at most
 # as that of every paired point at this lever (LEVER² × the translational trace H_xx + H_yy): the
-# 2 % was set with the simulated URG-04LX's 4 m range, where rotation can never outweigh that
-# (the largest share seen, λ_max / trace ≈ 4.7 over 9 000 lirmm, curves and hall fits). A
+# 2 % was set with the simulated URG-04LX's 4 m range, where that does not bind (every point
+# within 4 m: λ_max ≤ trace H ≤ 17 × the translational trace; seen: ≤ 4.7 over 9 000 lirmm, curves
+# and hall fits). A
 # long-range laser's far points give rotation a lever of tens of metres: the clinic log's 81.9 m
 # SICK put ~8 000 equivalent points on rotation in its first corridor and 10-25 on each
 # translation, and the uncapped rule left both translations to the odometry in 1 078 of its
