@@ -2,12 +2,12 @@
 
 Reads the `curves.json` of `bsplam replay` (or `bsplam run`) output directories. Each curve is cut
 into chords of `--chord` metres; a chord's direction is taken modulo 90° (a wall and the walls
-square to it count alike). The map's axis is the direction that holds the most chord length within
-±3° of it; the same is found in every tile of `--tile` metres holding at least 50 m of curves. In a
-building whose walls are square to each other, a tile whose axis is several degrees off the map's
-is a part of the map turned against the rest (the Freiburg clinic's northern halls). Reports, per
-directory: the map's axis, the share of the length within ±3° of it, the median and largest tile
-deviation, and the tiles more than 5° off.
+square to it count alike). The map's axis is the direction that holds the most chord length
+within ±3° of it (the mean direction of the chords there); the same is found in every tile of
+`--tile` metres holding at least 50 m of curves. In a building whose walls are square to each
+other, a tile whose axis is several degrees off the map's is a part of the map turned against the
+rest (the Freiburg clinic's northern halls). Reports, per directory: the map's axis, the share of
+the length within ±3° of it, the median and largest tile deviation, and the tiles more than 5° off.
 
     python benchmarks/map_axes.py runs/fr-clinic [runs/intel ...] [--tile 60]
 """
@@ -44,12 +44,26 @@ def chords(curves: list, length: float) -> tuple[np.ndarray, np.ndarray, np.ndar
     return np.concatenate(ang), np.concatenate(w), np.concatenate(mid)
 
 
+def _offsets(ang: np.ndarray, phi: np.ndarray | float) -> np.ndarray:
+    """Signed angle [rad] of each direction from phi, modulo 90°, in [−45°, 45°)."""
+    return (ang - np.asarray(phi)[..., None] + math.pi / 4) % (math.pi / 2) - math.pi / 4
+
+
 def axis(ang: np.ndarray, w: np.ndarray) -> tuple[float, float]:
-    """The direction mod 90° [°] holding the most length within ±WINDOW_DEG, and that share."""
-    off = np.abs((ang[None, :] - _CANDIDATES[:, None] + math.pi / 4) % (math.pi / 2) - math.pi / 4)
-    held = (w[None, :] * (off <= math.radians(WINDOW_DEG))).sum(axis=1)
-    k = int(np.argmax(held))
-    return math.degrees(_CANDIDATES[k]), float(held[k] / w.sum())
+    """The direction mod 90° [°] holding the most length within ±WINDOW_DEG, and that share.
+
+    The best of the candidates 0.25° apart, then the length-weighted mean direction of the chords
+    in its window (every candidate within 3° of a clean wall holds it all: the first of them
+    would be 3° off)."""
+    window = math.radians(WINDOW_DEG)
+    held = (w * (np.abs(_offsets(ang, _CANDIDATES)) <= window)).sum(axis=1)
+    phi = float(_CANDIDATES[int(np.argmax(held))])
+    for _ in range(2):
+        off = _offsets(ang, phi)
+        inside = np.abs(off) <= window
+        phi = (phi + float(np.average(off[inside], weights=w[inside]))) % (math.pi / 2)
+    inside = np.abs(_offsets(ang, phi)) <= window
+    return math.degrees(phi), float(w[inside].sum() / w.sum())
 
 
 def main() -> None:
