@@ -83,7 +83,8 @@ def main() -> None:
         for cell in {tuple(c) for c in cells}:
             m = (cells == cell).all(axis=1)
             if w[m].sum() >= MIN_TILE_LENGTH_M:
-                dev[cell] = (axis(ang[m], w[m])[0] - phi + 45.0) % 90.0 - 45.0
+                tile_phi = math.radians(axis(ang[m], w[m])[0])
+                dev[cell] = math.degrees(_offsets(tile_phi, math.radians(phi)).item())
         off = np.abs(list(dev.values())) if dev else np.zeros(1)
         print(
             f"{d}: {w.sum():.0f} m of curves, axis {phi:.2f}°, {share:.3f} of the length within "

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bsplam.geometry.bspline_basis import clamped_uniform_knots
 from bsplam.geometry.curve import Curve
 from bsplam.geometry.se2 import Pose
 
@@ -20,7 +21,7 @@ _SPEC.loader.exec_module(map_axes)
 
 
 def _wall(a: np.ndarray, b: np.ndarray) -> Curve:
-    return Curve(3, np.array([0.0] * 4 + [1.0] * 4), np.linspace(a, b, 4))
+    return Curve(3, clamped_uniform_knots(4, 3), np.linspace(a, b, 4))
 
 
 def _rooms(g: Pose) -> list[Curve]:

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from localization_helpers import world_of
 
+from bsplam.geometry.bspline_basis import clamped_uniform_knots
 from bsplam.geometry.curve import Curve
 from bsplam.geometry.se2 import Pose, wrap_angle
 from bsplam.localization.curve_index import CurveIndex
@@ -29,8 +30,7 @@ SICK = LaserParams(
 
 def _wall(x1: float, y1: float, x2: float, y2: float) -> Curve:
     """A straight wall as a cubic B-spline (one span)."""
-    cps = np.linspace([x1, y1], [x2, y2], 4)
-    return Curve(3, np.array([0.0] * 4 + [1.0] * 4), cps)
+    return Curve(3, clamped_uniform_knots(4, 3), np.linspace([x1, y1], [x2, y2], 4))
 
 
 def _corridor(g: Pose) -> tuple[list[Curve], Laser]:

@@ -51,11 +51,11 @@ DEGENERATE_LEVER = 4.0  # [m] in the ratio rule the best direction's information
 # as that of every paired point at this lever (LEVER² × the translational trace H_xx + H_yy): the
 # 2 % was set with the simulated URG-04LX's 4 m range, where that does not bind (every point
 # within 4 m: λ_max ≤ trace H ≤ 17 × the translational trace; seen: ≤ 4.7 over 9 000 lirmm, curves
-# and hall fits). A
-# long-range laser's far points give rotation a lever of tens of metres: the clinic log's 81.9 m
-# SICK put ~8 000 equivalent points on rotation in its first corridor and 10-25 on each
-# translation, and the uncapped rule left both translations to the odometry in 1 078 of its
-# first 1 200 scans (73 with the cap), mapping that corridor's walls as a fan of copies
+# and hall fits). A long-range laser's far points give rotation a lever of tens of metres: the
+# clinic log's 81.9 m SICK put ~8 000 equivalent points on rotation in its first corridor and
+# 10-25 on each translation, and the uncapped rule left both translations to the odometry in
+# 1 078 of its first 1 200 scans (73 with the cap), mapping that corridor's walls as a fan of
+# copies
 CONVERGED_STEP = 1e-6  # [m | rad] stop when a round at the tightest gate moves less than this
 SETTLED_STEP = 1e-3  # [m | rad] a wider round that moves less than this jumps to the tightest gate:
 # the pairs cannot change much any more, and a converged wide-gate fit is not the tight one
