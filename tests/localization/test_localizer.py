@@ -12,6 +12,8 @@ from localization_helpers import map_from_scan, moved_world, world_of
 
 from bsplam.geometry.se2 import Pose, wrap_angle
 from bsplam.localization.localizer import (
+    MIN_TESTED,
+    TRUSTED_INLIERS,
     LocalizationStatus,
     Localizer,
     LocalizerParams,
@@ -363,3 +365,48 @@ def test_a_weakly_observed_direction_does_not_jump_onto_no_better_fit(scene: str
     assert r.quality.corrected
     assert r.pose.distance_to(true) < 0.03
     assert abs(wrap_angle(r.pose.theta - true.theta)) < 0.01
+
+
+def _short_wall(y: float) -> CurveMap:
+    """A map of one 1.5 m wall along x at `y` [m] (15 samples at VISIBILITY_SPACING: fewer than
+    MIN_TESTED, so no view can test it)."""
+    from bsplam.mapping.fitting import fit_points
+
+    xs = np.linspace(0.5, 2.0, 61)
+    wall = fit_points(
+        np.column_stack([xs, np.full_like(xs, y)]), start_is_end=True, end_is_end=True
+    )
+    curve_map = CurveMap()
+    curve_map.integrate([wall])
+    return curve_map
+
+
+@pytest.mark.parametrize("seed", [None, 1])
+def test_a_far_snap_of_a_minority_of_points_onto_an_untestable_map_is_refused(
+    seed: int | None,
+) -> None:
+    """The robot sees a short wall 0.3 m beyond the map's only wall (a look-alike) and two
+    unmapped walls: the refinement pulls the pose 0.3 m to put that fifth of the points on the
+    map, and the map is too small to test the view; the prediction (here the truth) is kept."""
+    laser = Laser(world_of([[0.5, 1.3, 2.0, 1.3], [3.0, -3.0, 3.0, 3.0], [-3.0, -2.0, 3.0, -2.0]]))
+    true = Pose(0.0, 0.0, 0.0)
+    scan = laser.scan(true, None if seed is None else np.random.default_rng(seed))
+    res = correct(true, scan, extract_curves(scan), _short_wall(1.0))
+    assert not res.quality.corrected
+    assert res.quality.map_tested < MIN_TESTED and res.quality.inlier_share < TRUSTED_INLIERS
+    assert res.pose == true
+
+
+@pytest.mark.parametrize("seed", [None, 1])
+def test_the_same_far_move_onto_most_of_the_points_is_taken(seed: int | None) -> None:
+    """The converse: the scan sees only the mapped wall, from a prediction 0.3 m and 0.1 rad off;
+    the same untestable map, but every point lands on it, and the correction is taken."""
+    laser = Laser(world_of([[0.5, 1.3, 2.0, 1.3]]))
+    true = Pose(0.0, 0.0, 0.0)
+    scan = laser.scan(true, None if seed is None else np.random.default_rng(seed))
+    pred = Pose(0.0, 0.3, 0.1)
+    res = correct(pred, scan, extract_curves(scan), _short_wall(1.3))
+    assert res.quality.corrected
+    assert res.quality.map_tested < MIN_TESTED and res.quality.inlier_share >= TRUSTED_INLIERS
+    assert abs(res.pose.y - true.y) <= 0.01
+    assert abs(wrap_angle(res.pose.theta - true.theta)) <= 0.005

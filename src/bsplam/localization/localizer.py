@@ -89,6 +89,11 @@ TRUSTED_INLIERS = 0.5  # a correction with this share of its laser points on the
 # agrees with the map at least as well as the prediction's is not refused for low agreement: the
 # map disagrees there (a door open now, a wall mapped twice), not the pose; a kidnapped scan keeps
 # fewer points on the map (the kidnap detector's REJECTED_MAX_INLIERS is the same 0.5)
+# a far correction (FAR_MOVE) onto fewer than TRUSTED_INLIERS of the points whose view tests
+# fewer than MIN_TESTED map samples is refused: nothing confirms it, and a minority of the points
+# snapped onto a little of the map may as well be a look-alike wall (MIT CSAIL scan 325: odometry
+# frozen for 3 scans then 0.86 m and 50° in one; 27 % inliers, 19 samples tested; the
+# correction of 0.44 m and 0.22 rad taken there turned the map's west wing by ~30°)
 _ASSOCIATION = AssociationParams()  # the defaults graph_correction reads
 _SCALE2 = np.outer([1.0, 1.0, ROTATION_SCALE], [1.0, 1.0, ROTATION_SCALE])  # covariance units
 EIGEN_FLOOR = 1e-9  # [equivalent points] eigenvalue floor when inverting the information
@@ -441,7 +446,10 @@ def correct(
             math.hypot(jump.x, jump.y) <= (MAX_CORRECTION[0] + DRIFT_PER_METRE[0] * travelled)
             and abs(jump.theta) <= MAX_CORRECTION[1] + DRIFT_PER_METRE[1] * travelled
         )
-        contradicted = attempt.map_tested >= MIN_TESTED and attempt.map_agreement < p.min_agreement
+        if attempt.map_tested >= MIN_TESTED:
+            contradicted = attempt.map_agreement < p.min_agreement
+        else:  # the map cannot check the view: a far move onto a minority of points is refused
+            contradicted = attempt.inlier_share < TRUSTED_INLIERS and _far(predicted, ref.pose)
         if contradicted and supported and bounded and attempt.inlier_share >= TRUSTED_INLIERS:
             seen = map_agreement(scan, predicted, view.coarse)
             contradicted = seen.tested >= MIN_TESTED and not attempt.map_agreement >= seen.share
