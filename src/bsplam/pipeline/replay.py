@@ -50,6 +50,7 @@ from bsplam.io.outputs import (
     write_tum,
 )
 from bsplam.localization.localizer import (
+    MIN_TESTED,
     FitQuality,
     LocalizationStatus,
     Localizer,
@@ -77,8 +78,21 @@ DIAGNOSTIC_COLUMNS = (
     "map_curves",
 )  # fmt: skip
 # Corrections that leave the pose a bare prediction against a map in view (or with nothing seen):
-# integrating then would draw the walls a second time, shifted.
+# integrating then would draw the walls a second time, shifted ...
 _NO_INTEGRATION = (LocalizationStatus.MISMATCH, LocalizationStatus.NO_SCAN)
+NEW_GROUND_AGREEMENT = 0.9  # ... unless the prediction's beams confirm this share of ≥ MIN_TESTED
+# map samples they test: the map in view agrees with the prediction, and the refusal is new ground
+# in front of it (a long-range laser entering an unmapped hall still sees mapped walls 50-80 m
+# away; refusing the near walls kept the Freiburg clinic unmapped and refused for 250 scans)
+
+
+def _new_ground(q: FitQuality) -> bool:
+    """A refused correction whose prediction the map in view confirms (NEW_GROUND_AGREEMENT)."""
+    return (
+        q.status is LocalizationStatus.MISMATCH
+        and q.map_tested >= MIN_TESTED
+        and q.map_agreement >= NEW_GROUND_AGREEMENT
+    )
 
 
 @dataclass(frozen=True)
@@ -181,8 +195,9 @@ class Replayer:
         self, observed: list[Curve], quality: FitQuality | None, rec: LogRecord
     ) -> None:
         """Integrate the scan's curves at keyframes (KEYFRAME_DISTANCE / KEYFRAME_ANGLE apart),
-        unless the correction failed on a map in view (then the pose is only a prediction)."""
-        if quality is None or quality.status in _NO_INTEGRATION:
+        unless the correction failed on a map in view (then the pose is only a prediction) that
+        does not confirm the prediction (`_new_ground`)."""
+        if quality is None or (quality.status in _NO_INTEGRATION and not _new_ground(quality)):
             return
         pose, last = self.pose, self.last_keyframe
         if last is not None:
