@@ -323,3 +323,44 @@ def test_loop_closure_corrects_a_lap_back_to_the_start(tmp_path):
     off = replay(log, ReplayOptions())  # the default: the online estimate
     np.testing.assert_array_equal(off.est, r.online_est)
     assert off.online_est is None and "loop_closure" not in replay_metrics(off)
+
+
+# a SICK LMS-like laser (the Freiburg clinic's): 181 beams over 180°, 81.9 m
+SICK = dict(n_beams=181, angle_min=-math.pi / 2, angle_increment=math.pi / 180, range_max=81.9)
+FAR_WALL = [60.0, -80.0, 60.0, 80.0]  # [m] seen from the start, mapped by the first scan
+SCREEN = [[5.0, -5.0, 5.0, -0.25], [5.0, 0.25, 5.0, 5.0]]  # near walls with a 0.5 m slit
+
+
+@pytest.mark.parametrize("far_wall_moved", [False, True])
+def test_new_ground_before_a_far_mapped_wall_is_mapped(far_wall_moved: bool) -> None:
+    """A long-range laser maps a far wall, then drives 0.5 m up to near walls not in the map
+    that hide the far wall but for a slit: too few points pair for a correction (refused), yet
+    the beams through the slit confirm the far wall's samples, so the near walls are new ground
+    and join the map. If the beams pass where the map's wall is (the wall stands 5 m farther),
+    the prediction is contradicted and nothing is integrated."""
+    from bsplam.io.carmen import LogRecord
+    from bsplam.localization.localizer import LocalizationStatus
+    from bsplam.pipeline.replay import Replayer
+    from bsplam.sim.params import LaserParams
+    from bsplam.sim.world import World
+
+    def world_of(walls: list[list[float]]) -> World:
+        return World("t", Pose(0.0, 0.0, 0.0), np.asarray(walls, float), np.zeros((0, 5)))
+
+    params = LaserParams(**SICK, sigma_near=0.01, near_limit=100.0)
+    first = Laser(world_of([FAR_WALL]), params).scan(Pose(0.0, 0.0, 0.0))
+    far = np.add(FAR_WALL, [5.0, 0.0, 5.0, 0.0]) if far_wall_moved else FAR_WALL
+    at = Pose(0.5, 0.0, 0.0)
+    second = Laser(world_of([list(far), *SCREEN]), params).scan(at)
+    system = Replayer(ReplayOptions())
+    system.step(LogRecord(0.0, Pose(0.0, 0.0, 0.0), first))
+    mapped = len(system.curve_map)
+    system.step(LogRecord(0.1, at, second))
+    assert system.diagnostics[-1][1] == LocalizationStatus.MISMATCH.value
+    assert system.pose == at  # the prediction stands
+    if far_wall_moved:
+        assert len(system.curve_map) == mapped
+    else:
+        assert len(system.curve_map) > mapped
+        points = np.vstack([c.sample(0.1) for c in system.curve_map.curves])
+        assert np.sum(np.abs(points[:, 0] - 5.0) < 0.05) > 50  # the screen, where it stands
