@@ -62,11 +62,17 @@ class _Recording(Replayer):
                 & (world[:, 1] >= y0)
                 & (world[:, 1] <= y1)
             )
-            if inside.sum() >= 2:
+            n = int(inside.sum())
+            if n >= 2:
                 r = np.hypot(local[inside, 0], local[inside, 1])
-                length = SPACING * (int(inside.sum()) - 1)
                 self.origins.append(
-                    Origin(self.scan_index, self.pose, length, float(r.min()), float(np.median(r)))
+                    Origin(
+                        self.scan_index,
+                        self.pose,
+                        SPACING * (n - 1),
+                        float(r.min()),
+                        float(np.median(r)),
+                    )
                 )
 
 

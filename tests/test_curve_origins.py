@@ -7,11 +7,11 @@ import importlib.util
 from pathlib import Path
 
 import numpy as np
+from scene_helpers import world_of
 
 from bsplam.geometry.se2 import Pose
 from bsplam.io.carmen import LogRecord
 from bsplam.sim.laser import Laser
-from bsplam.sim.world import World
 
 _SPEC = importlib.util.spec_from_file_location(
     "curve_origins", Path(__file__).parents[1] / "benchmarks" / "curve_origins.py"
@@ -30,7 +30,7 @@ WALLS = [
 
 def _drive() -> list[LogRecord]:
     """Noiseless scans every 0.1 m along the corridor's axis from x = 0 to 8 m (perfect odometry)."""
-    laser = Laser(World("t", Pose(0.0, 0.0, 0.0), np.asarray(WALLS, float), np.zeros((0, 5))))
+    laser = Laser(world_of(WALLS))
     poses = [Pose(0.1 * k, 0.0, 0.0) for k in range(81)]
     return [LogRecord(0.1 * k, p, laser.scan(p)) for k, p in enumerate(poses)]
 

@@ -11,12 +11,6 @@ from bsplam.sim.laser import Laser
 from bsplam.sim.world import World
 
 
-def world_of(segments: list[list[float]], arcs: list[list[float]] | None = None) -> World:
-    """A world from wall segments (x1 y1 x2 y2) and arcs (cx cy r a0 span) [m, rad]."""
-    a = np.asarray(arcs if arcs else np.zeros((0, 5)), dtype=float).reshape(-1, 5)
-    return World("test", Pose(0.0, 0.0, 0.0), np.asarray(segments, dtype=float).reshape(-1, 4), a)
-
-
 def moved_world(world: World, g: Pose) -> World:
     """The same walls moved rigidly by g (arcs: centre moved, start angle turned)."""
     s = world.segments

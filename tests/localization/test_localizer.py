@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from localization_helpers import map_from_scan, moved_world, world_of
+from localization_helpers import map_from_scan, moved_world
+from scene_helpers import world_of
 
 from bsplam.geometry.se2 import Pose, wrap_angle
 from bsplam.localization.localizer import (

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
-from localization_helpers import world_of
+from scene_helpers import SICK, world_of
 
 from bsplam.geometry.bspline_basis import clamped_uniform_knots
 from bsplam.geometry.curve import Curve
@@ -14,18 +12,8 @@ from bsplam.geometry.se2 import Pose, wrap_angle
 from bsplam.localization.curve_index import CurveIndex
 from bsplam.localization.refine import DEGENERATE_RATIO, RefineParams, refine
 from bsplam.sim.laser import Laser
-from bsplam.sim.params import LaserParams
 
 WALLS = [[-200.0, -1.2, 200.0, -1.2], [-200.0, 1.2, 200.0, 1.2]]  # a 2.4 m corridor along x
-# a SICK LMS-like laser as on the Freiburg clinic log: 181 beams over 180°, 81.9 m, 1 cm noise
-SICK = LaserParams(
-    n_beams=181,
-    angle_min=-math.pi / 2,
-    angle_increment=math.pi / 180,
-    range_max=81.9,
-    sigma_near=0.01,
-    near_limit=100.0,
-)
 
 
 def _wall(x1: float, y1: float, x2: float, y2: float) -> Curve:

@@ -325,8 +325,6 @@ def test_loop_closure_corrects_a_lap_back_to_the_start(tmp_path):
     assert off.online_est is None and "loop_closure" not in replay_metrics(off)
 
 
-# a SICK LMS-like laser (the Freiburg clinic's): 181 beams over 180°, 81.9 m
-SICK = dict(n_beams=181, angle_min=-math.pi / 2, angle_increment=math.pi / 180, range_max=81.9)
 FAR_WALL = [60.0, -80.0, 60.0, 80.0]  # [m] seen from the start, mapped by the first scan
 SCREEN = [[5.0, -5.0, 5.0, -0.25], [5.0, 0.25, 5.0, 5.0]]  # near walls with a 0.5 m slit
 
@@ -338,20 +336,16 @@ def test_new_ground_before_a_far_mapped_wall_is_mapped(far_wall_moved: bool) -> 
     the beams through the slit confirm the far wall's samples, so the near walls are new ground
     and join the map. If the beams pass where the map's wall is (the wall stands 5 m farther),
     the prediction is contradicted and nothing is integrated."""
+    from scene_helpers import SICK, world_of
+
     from bsplam.io.carmen import LogRecord
     from bsplam.localization.localizer import LocalizationStatus
     from bsplam.pipeline.replay import Replayer
-    from bsplam.sim.params import LaserParams
-    from bsplam.sim.world import World
 
-    def world_of(walls: list[list[float]]) -> World:
-        return World("t", Pose(0.0, 0.0, 0.0), np.asarray(walls, float), np.zeros((0, 5)))
-
-    params = LaserParams(**SICK, sigma_near=0.01, near_limit=100.0)
-    first = Laser(world_of([FAR_WALL]), params).scan(Pose(0.0, 0.0, 0.0))
+    first = Laser(world_of([FAR_WALL]), SICK).scan(Pose(0.0, 0.0, 0.0))
     far = np.add(FAR_WALL, [5.0, 0.0, 5.0, 0.0]) if far_wall_moved else FAR_WALL
     at = Pose(0.5, 0.0, 0.0)
-    second = Laser(world_of([list(far), *SCREEN]), params).scan(at)
+    second = Laser(world_of([list(far), *SCREEN]), SICK).scan(at)
     system = Replayer(ReplayOptions())
     system.step(LogRecord(0.0, Pose(0.0, 0.0, 0.0), first))
     mapped = len(system.curve_map)
