@@ -390,7 +390,7 @@ def bench_localize(opts: BenchOptions) -> dict:
             or pose.distance_to(mapped_at) > 0.5
             or abs(pose.theta - mapped_at.theta) > 0.5
         ):
-            curve_map.integrate([c.transformed(pose) for c in observed])
+            curve_map.integrate([c.transformed(pose) for c in observed], pose[:2])
             mapped_at = pose
     loc.update(*records[-1][1:3], curve_map, records[-1][3])  # indexes the final map
     times = []

@@ -281,3 +281,57 @@ def test_an_extension_past_a_cut_end_redraws_it_not_the_wall() -> None:
     r = np.hypot(*joined.sample(0.02).T)
     assert np.abs(r - 6.0).max() < 0.01
     assert abs(joined.length - 6.0 * 0.75) < 0.05
+
+
+def _seen_askew(
+    pts: np.ndarray, viewpoint: tuple[float, float], heading_error: float
+) -> np.ndarray:
+    """Points as a view from `viewpoint` with `heading_error` [rad] puts them: turned about it."""
+    v = Pose(*viewpoint, 0.0)
+    return v.compose(Pose(0.0, 0.0, heading_error)).compose(v.inverse()).transform_points(pts)
+
+
+NEAR_WALL = np.column_stack([np.linspace(0.0, 4.0, 150), np.zeros(150)])  # WALL's x 0..4 m
+FAR = (-20.0, 15.0)  # 25-28 m from NEAR_WALL: 10 mrad of heading error shift it 0.22-0.26 m across
+
+
+def test_a_far_view_of_a_mapped_wall_askew_folds_into_it() -> None:
+    askew = fit_points(_seen_askew(NEAR_WALL, FAR, 0.01), 0.01)
+    behind = fit_points(NEAR_WALL + [0.0, -1.0], 0.01)  # a real second wall 1 m behind
+    drawn = {}
+    for viewpoint in (None, FAR):
+        cmap = CurveMap()
+        (cid,) = cmap.integrate([fit_points(NEAR_WALL, 0.01)])
+        ids = cmap.integrate([askew, behind], viewpoint)
+        drawn[viewpoint] = (len(cmap), ids[0] == cid)
+        if viewpoint is not None:  # the askew view weighs (6 m / 27 m)² of the near one
+            error = Scene(WALL).distance(cmap.curve(cid).sample(0.05))
+            assert error.mean() < 0.015 and error.max() < 0.04
+    assert drawn == {None: (3, False), FAR: (2, True)}
+
+
+def test_a_closer_view_redraws_a_wall_drawn_from_far() -> None:
+    askew = fit_points(_seen_askew(NEAR_WALL, FAR, 0.01), 0.01)
+    near = fit_points(NEAR_WALL, 0.01)
+    counts = []
+    for viewpoints in ((None, None), (FAR, (2.0, 3.0))):
+        cmap = CurveMap()
+        cmap.integrate([askew], viewpoints[0])
+        cmap.integrate([near], viewpoints[1])
+        counts.append(len(cmap))
+    assert counts == [2, 1]
+    # where the near view saw it (past its end, the far view's 0.15 m overhang stays askew)
+    pts = cmap.curves[0].sample(0.05)
+    error = Scene(WALL).distance(pts[pts[:, 0] <= 4.0])
+    assert error.mean() < 0.015 and error.max() < 0.04
+
+
+def test_the_gate_for_a_view_beside_a_mapped_wall_widens_with_range() -> None:
+    beside = fit_points(NEAR_WALL + [0.0, 0.3], 0.01)  # 0.3 m off: beyond the 0.2 m gate
+    counts = []
+    for viewpoint in ((2.0, 3.0), FAR):  # 3.6 m, within FAR_VIEW_M; 27 m
+        cmap = CurveMap()
+        cmap.integrate([fit_points(NEAR_WALL, 0.01)])
+        cmap.integrate([beside], viewpoint)
+        counts.append(len(cmap))
+    assert counts == [2, 1]

@@ -338,7 +338,7 @@ def rebuild_map(keyframes: Sequence[Keyframe], poses: np.ndarray) -> CurveMap:
     curve_map = CurveMap()
     for k, p in zip(keyframes, poses, strict=True):
         pose = Pose(*p)
-        curve_map.integrate([c.transformed(pose) for c in k.curves])
+        curve_map.integrate([c.transformed(pose) for c in k.curves], pose[:2])
     return curve_map
 
 

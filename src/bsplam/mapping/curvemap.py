@@ -19,6 +19,14 @@
 - End flags on extension: where one curve reaches past the other by more than `end_merge_tol_m`,
   the outer one's flag holds (a real end the map thought a cut, or a cut now seen to continue);
   where both end together, the end is real if either saw it real.
+- Range (when `integrate` is told the viewpoint): a small heading error shifts a wall seen at range
+  r by r × `VIEW_HEADING_TOL` across itself, beyond `FAR_VIEW_M` (6 m) more than the union
+  tolerates. Such a sample's σ is scaled by its range scale r / `FAR_VIEW_M` (`range_scale`), and a
+  map curve keeps the scale of its best-placed view. An observation that matches nothing at the
+  gate is tried again at the gate widened by the larger scale (its own farthest, or a nearby map
+  curve's) × `UNION_MAX_RMS_M`: a far view of a mapped wall then folds in at its small weight (it
+  neither extends nor redraws a closer view's curve), and a closer view redraws a wall drawn from
+  far, instead of either drawing the wall again beside itself.
 - Closed curves are not represented: a pillar seen from all sides stays two or more curves that
   overlap at their ends.
 Curves are immutable values: a curve the map did not change is the very same object afterwards.
@@ -28,7 +36,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import NamedTuple
 
@@ -66,6 +74,12 @@ END_REDRAW_M = 0.5  # [m] a cut end's stretch an observation running past it red
 END_OVERRULE_M = 0.3  # [m] a curve running on straight (within EXTEND_MAX_TURN) this far past the
 # other's real end shows that end false (a wall end seen past a grazing, distant view): it extends
 # the union there; a shorter run past it is the rounding of a corner or noise and is cut back
+VIEW_HEADING_TOL = 0.01  # [rad] heading error a localized view may carry: it shifts a wall seen at
+# range r by up to r × this across itself
+FAR_VIEW_M = UNION_MAX_RMS_M / VIEW_HEADING_TOL  # [m] (6 m) beyond this range that shift alone can
+# push a view of a mapped wall out of its union: a sample seen from r > this carries the σ of the
+# union scaled by r / FAR_VIEW_M (its range scale), and its gate widens by r × VIEW_HEADING_TOL
+# (the Freiburg clinic's 81.9 m SICK drew a hall's wall as a fan of 325 copies from 40-55 m views)
 NEAREST_CELL = 0.25  # [m] grid cell of the index's nearest-sample queries: 5 samples per cell along
 # a wall; a 0.55 m association gate scans at most 7 × 7 cells
 
@@ -104,6 +118,7 @@ class _Entry(NamedTuple):
     curve: Curve
     samples: CurveSamples
     weight: float  # observations folded in (capped)
+    scale: float = 1.0  # range scale of its best-placed view (`range_scale`): its samples' σ × this
 
 
 class _Index:
@@ -346,8 +361,14 @@ class CurveMap:
         return NearestOnMap(ids, pr.foot, pr.distance, normal)
 
     # -- growing ----------------------------------------------------------------------------
-    def integrate(self, observed: Sequence[Curve]) -> list[int]:
-        """Fold curves observed in the map frame into the map; the map curve id each went into."""
+    def integrate(
+        self, observed: Sequence[Curve], viewpoint: tuple[float, float] | None = None
+    ) -> list[int]:
+        """Fold curves observed in the map frame into the map; the map curve id each went into.
+
+        `viewpoint`: where the robot saw them from, (x, y) in the map frame [m] (its laser, to a
+        small fraction of `FAR_VIEW_M`); with it, samples seen from farther weigh less, and a
+        wall seen from far and from near stays one curve (module doc)."""
         matches = self.associate(observed, self.params.integrate)
         by_obs: dict[int, list[Match]] = {}
         for m in matches:
@@ -363,11 +384,20 @@ class CurveMap:
         for i, curve in enumerate(observed):
             found = sorted(by_obs.get(i, []), key=lambda m: m.mean_distance)
             targets = list(dict.fromkeys(live(m.map_id) for m in found))
+            view = CurveSamples.of(curve)
+            scale = (
+                np.ones(len(view.s))
+                if viewpoint is None
+                else range_scale(np.linalg.norm(view.points - np.asarray(viewpoint), axis=1))
+            )
             # an observation bridging map curves extends the best one into the others, which the
             # merge test then absorbs if they are the same wall
-            cid = targets[0] if targets and self._fold(targets[0], curve, 1.0) else None
+            cid = targets[0] if targets and self._fold(targets[0], view, scale) else None
             if cid is None:
-                cid = self._add(curve, 1.0)
+                twin = self._wide_twin(curve, float(scale.max()))
+                cid = twin if twin is not None and self._fold(twin, view, scale) else None
+            if cid is None:
+                cid = self._add(curve, 1.0, float(np.median(scale)))
             changed.add(cid)
             out.append(cid)
         for cid in sorted(changed):
@@ -375,14 +405,36 @@ class CurveMap:
                 alias[gone] = into
         return [live(c) for c in out]
 
-    def _add(self, curve: Curve, weight: float) -> int:
+    def _wide_twin(self, curve: Curve, view_scale: float) -> int | None:
+        """The map curve an unmatched observation matches at the integration gate widened by the
+        larger range scale of the two (the observation's farthest sample, the map curve's best
+        view) × `UNION_MAX_RMS_M` (= range × `VIEW_HEADING_TOL`); None if none, or both near."""
+        p, index = self.params.integrate, self._get_index()
+        if index is None:
+            return None
+        most = max(view_scale, max(e.scale for e in self._entries.values()))
+        if most <= 1.0:
+            return None
+        probe = curve.sample(p.spacing_m)
+        near = index.curves_near(probe, p.gate_m + UNION_MAX_RMS_M * most)
+        scale = max([view_scale] + [self._entries[c].scale for c in near])
+        if scale <= 1.0:
+            return None
+        shift = UNION_MAX_RMS_M * scale
+        wide = replace(
+            p, gate_m=p.gate_m + shift, max_mean_distance_m=p.max_mean_distance_m + shift
+        )
+        matches = self.associate([curve], wide)
+        return min(matches, key=lambda m: m.mean_distance).map_id if matches else None
+
+    def _add(self, curve: Curve, weight: float, scale: float = 1.0) -> int:
         cid = self._next_id
         self._next_id += 1
-        self._set(cid, curve, weight)
+        self._set(cid, curve, weight, scale)
         return cid
 
-    def _set(self, cid: int, curve: Curve, weight: float) -> None:
-        self._entries[cid] = _Entry(curve, CurveSamples.of(curve), weight)
+    def _set(self, cid: int, curve: Curve, weight: float, scale: float) -> None:
+        self._entries[cid] = _Entry(curve, CurveSamples.of(curve), weight, scale)
         self._index = None
         self._curves = None
 
@@ -391,23 +443,27 @@ class CurveMap:
         self._index = None
         self._curves = None
 
-    def _fold(self, cid: int, curve: Curve, weight: float) -> bool:
-        """Extend map curve `cid` with an observation; False when their union is refused."""
+    def _fold(self, cid: int, view: CurveSamples, scale: np.ndarray) -> bool:
+        """Extend map curve `cid` with an observation sampled as `view` (its samples' range scales
+        `scale`); False when their union is refused."""
         e = self._entries[cid]
-        new = union_fit(e.samples, e.weight, CurveSamples.of(curve), weight, self.params)
+        new = union_fit(e.samples, e.weight, view, 1.0, self.params, e.scale, scale)
         if new is None:
             return False
-        self._set(cid, new, min(e.weight + weight, self.params.max_weight))
+        view_scale = float(np.median(scale))  # a far view counts 1 / scale² of an observation
+        weight = min(e.weight + view_scale**-2, self.params.max_weight)
+        self._set(cid, new, weight, min(e.scale, view_scale))
         return True
 
     def _absorb(self, cid: int, other: int) -> bool:
         """Merge map curve `other` into `cid`; False (both kept) when their union is refused."""
         e, o = self._entries[cid], self._entries[other]
-        new = union_fit(e.samples, e.weight, o.samples, o.weight, self.params)
+        new = union_fit(e.samples, e.weight, o.samples, o.weight, self.params, e.scale, o.scale)
         if new is None:
             return False
         self._remove(other)
-        self._set(cid, new, min(e.weight + o.weight, self.params.max_weight))
+        weight = min(e.weight + o.weight, self.params.max_weight)
+        self._set(cid, new, weight, min(e.scale, o.scale))
         return True
 
     def _merge_overlapping(self, cid: int) -> list[tuple[int, int]]:
@@ -444,6 +500,8 @@ def union_fit(
     other: CurveSamples,
     other_weight: float,
     params: MapParams,
+    base_scale: float = 1.0,
+    other_scale: np.ndarray | float = 1.0,
 ) -> Curve | None:
     """One cubic through the samples of two overlapping curves, ordered along `base` (module doc).
 
@@ -451,12 +509,17 @@ def union_fit(
     `EXTEND_MAX_TURN`: an observation that rounds a corner does not drag the wall round it. A real
     end of either curve ends the union there: the other curve's samples beyond it are dropped (a
     first, distant view that rounded a corner is cut back where a later view saw the corner).
-    None when the cubic misses the union's samples by more than `UNION_MAX_RMS_M` (RMS): the two
-    are not one smooth curve after all (two sides of a pillar, a wall and its reflection...)."""
+    None when the cubic misses the union's samples by more than `UNION_MAX_RMS_M` (RMS, each miss
+    over its sample's range scale): the two are not one smooth curve after all (two sides of a
+    pillar, a wall and its reflection...). `base_scale`, `other_scale` (a number or one per sample
+    of `other`): the samples' range scales (`range_scale`), which multiply their σ."""
+    o_scale = np.broadcast_to(np.asarray(other_scale, float), other.s.shape)
     proj = base.project(other.points)
     inside = ~proj.clamped
     if np.sum(np.einsum("ij,ij->i", other.tangents, proj.tangent)[inside]) < 0.0:
+        s_before = other.s
         other = CurveSamples.of(other.curve.reversed())
+        o_scale = np.interp(other.s[-1] - other.s, s_before, o_scale)
         proj = base.project(other.points)
         inside = ~proj.clamped
     tol = params.end_merge_tol_m
@@ -474,15 +537,23 @@ def union_fit(
         other, keep_o & (pos > base.s[-1] + tol), base.tangents[-1], pos
     ):
         keep_o &= pos <= base.s[-1] + tol
-    redrawn = keep_b & _redrawn_ends(base, pos, keep_o, tol)
+    redrawn = np.zeros_like(keep_b)
+    if float(np.median(o_scale)) <= base_scale:
+        redrawn = keep_b & _redrawn_ends(base, pos, keep_o, tol)
+    else:  # a farther view neither redraws nor extends a closer one's curve: its end would hook
+        keep_o &= (pos >= -tol) & (pos <= base.s[-1] + tol)
     keep_b &= ~redrawn
     u = np.concatenate([base.s[keep_b], pos[keep_o]])
     pts = np.concatenate([base.points[keep_b], other.points[keep_o]])
     sig = np.concatenate(
-        [_sample_sigma(base, base_weight)[keep_b], _sample_sigma(other, other_weight)[keep_o]]
+        [
+            (base_scale * _sample_sigma(base, base_weight))[keep_b],
+            (o_scale * _sample_sigma(other, other_weight))[keep_o],
+        ]
     )
+    scale = np.concatenate([np.full(np.count_nonzero(keep_b), base_scale), o_scale[keep_o]])
     order = np.argsort(u, kind="stable")
-    u, pts, sig = u[order], pts[order], sig[order]
+    u, pts, sig, scale = u[order], pts[order], sig[order], scale[order]
     pts = np.ascontiguousarray(pts)
     try:
         t, P = fit_spline(u - u[0], pts, sig, params.knot_spacing_m)
@@ -491,6 +562,7 @@ def union_fit(
     # the redrawn end still vetoes a union that misses it (another wall taken for the extension)
     u_all = np.concatenate([u, np.clip(base.s[redrawn], u[0], u[-1])])
     miss = spline_points(t, P, u_all - u[0]) - np.concatenate([pts, base.points[redrawn]])
+    miss /= np.concatenate([scale, np.full(np.count_nonzero(redrawn), base_scale)])[:, None]
     if math.sqrt(float(np.mean(np.sum(miss * miss, axis=1)))) > UNION_MAX_RMS_M:
         return None
     ub, uo = base.s[keep_b], pos[keep_o]
@@ -499,6 +571,12 @@ def union_fit(
     start = _end_flag(_reach(ub, 0), _reach(uo, 0), flags_b[0], flags_o[0], tol)
     end = _end_flag(_reach(ub, 1), _reach(uo, 1), flags_b[1], flags_o[1], tol)
     return Curve(DEGREE, t, P, start, end)
+
+
+def range_scale(ranges: np.ndarray) -> np.ndarray:
+    """How much less a sample seen from `ranges` [m] is worth: its σ's factor, 1 up to
+    `FAR_VIEW_M`, range / FAR_VIEW_M beyond (the shift of a `VIEW_HEADING_TOL` heading error)."""
+    return np.maximum(1.0, np.asarray(ranges, float) / FAR_VIEW_M)
 
 
 def _redrawn_ends(

@@ -207,7 +207,7 @@ class Replayer:
                 and abs(moved.theta) < KEYFRAME_ANGLE
             ):
                 return
-        self.curve_map.integrate([c.transformed(pose) for c in observed])
+        self.curve_map.integrate([c.transformed(pose) for c in observed], pose[:2])
         self.last_keyframe = pose
         self.keyframe_count += 1
         if self.options.loop_closure:

@@ -387,7 +387,7 @@ class SplamRun:
         if not (refused or suspect) and (
             decision.integrate_scan or self._is_keyframe(pose, quality)
         ):
-            self.curve_map.integrate([c.transformed(pose) for c in observed])
+            self.curve_map.integrate([c.transformed(pose) for c in observed], pose[:2])
             self.keyframes.append((self.step, self.frame, pose, scan))
             self.keyframe_curves[self.step] = tuple(observed)
             self._last_key = pose
