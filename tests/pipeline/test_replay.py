@@ -358,3 +358,31 @@ def test_new_ground_before_a_far_mapped_wall_is_mapped(far_wall_moved: bool) -> 
         assert len(system.curve_map) > mapped
         points = np.vstack([c.sample(0.1) for c in system.curve_map.curves])
         assert np.sum(np.abs(points[:, 0] - 5.0) < 0.05) > 50  # the screen, where it stands
+
+
+L_ROOM = [  # an L-shaped room, 8 × 6 m with a 3 × 2 m notch: no turn maps it onto itself
+    [-3.0, -3.0, 5.0, -3.0], [5.0, -3.0, 5.0, 1.0], [5.0, 1.0, 2.0, 1.0],
+    [2.0, 1.0, 2.0, 3.0], [2.0, 3.0, -3.0, 3.0], [-3.0, 3.0, -3.0, -3.0],
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("stale", [0, 4])
+def test_stale_odometry_during_a_turn_is_not_counted_twice(stale: int) -> None:
+    """The robot turns in place at 0.15 rad per scan; its odometry repeats its reading for
+    `stale` scans mid-turn (the localizer tracks the turn from the scans meanwhile), then
+    reports the whole turn since. Each estimate stays within 0.02 rad of the truth."""
+    from scene_helpers import world_of
+
+    from bsplam.io.carmen import LogRecord
+    from bsplam.pipeline.replay import Replayer
+
+    laser = Laser(world_of(L_ROOM))
+    rng = np.random.default_rng(3)
+    system = Replayer(ReplayOptions())
+    odom = Pose(0.0, 0.0, 0.0)
+    for k in range(16):
+        truth = Pose(0.0, 0.0, 0.15 * k)
+        if not 6 <= k < 6 + stale:
+            odom = truth
+        system.step(LogRecord(0.1 * k, odom, laser.scan(truth, rng)))
+        assert abs(system.pose.theta - truth.theta) < 0.02, k

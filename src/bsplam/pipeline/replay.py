@@ -138,7 +138,8 @@ class Replayer:
         self.curve_map = CurveMap()
         self.grid = OccupancyGridBuilder(options.map_resolution)
         self.origin: Pose | None = None  # first odometry pose: the start frame's origin
-        self.last_odom: Pose | None = None
+        self.last_odom: Pose | None = None  # the last fresh odometry reading
+        self.before_stale: Pose | None = None  # the estimate when the odometry went stale
         self.last_keyframe: Pose | None = None
         self.keyframe_count = 0  # map updates
         self.keyframes: list[Keyframe] = []  # ...kept for the loop closure (with `loop_closure`)
@@ -162,13 +163,24 @@ class Replayer:
         self._record(rec)
 
     def _predict(self, rec: LogRecord) -> Pose:
-        """The odometric increment (Δx, Δy, Δθ) since the last scan, robot frame."""
+        """The motion (Δx, Δy, Δθ) to predict from the estimate, robot frame: the odometric
+        increment since the last scan; none while the odometry repeats its last reading (stale);
+        and when it moves again, the increment since that reading applied to the estimate from
+        before the stale scans: their corrections tracked the motion the increment now reports
+        (MIT CSAIL scans 321-325: 0.84 s of a turn, 0.79 rad of corrections, then +0.87 rad)."""
         if self.last_odom is None:
             self.origin = self.last_odom = rec.odom_pose
             return Pose.identity()
+        if rec.odom_pose == self.last_odom:
+            if self.before_stale is None:
+                self.before_stale = self.pose
+            return Pose.identity()
         delta = self.last_odom.between(rec.odom_pose)
         self.last_odom = rec.odom_pose
-        return delta
+        if self.before_stale is None:
+            return delta
+        resumed, self.before_stale = self.before_stale.compose(delta), None
+        return self.pose.between(resumed)
 
     def _features(self, rec: LogRecord) -> list[Curve]:
         """The scan's B-spline curves, robot frame (none when localization is off)."""
