@@ -23,10 +23,11 @@
   r by r × `VIEW_HEADING_TOL` across itself, beyond `FAR_VIEW_M` (6 m) more than the union
   tolerates. Such a sample's σ is scaled by its range scale r / `FAR_VIEW_M` (`range_scale`), and a
   map curve keeps the scale of its best-placed view. An observation that matches nothing at the
-  gate is tried again at the gate widened by the larger scale (its own farthest, or a nearby map
-  curve's) × `UNION_MAX_RMS_M`: a far view of a mapped wall then folds in at its small weight (it
-  neither extends nor redraws a closer view's curve), and a closer view redraws a wall drawn from
-  far, instead of either drawing the wall again beside itself.
+  gate (or whose union is refused) is tried again at the gate widened by the larger scale (its
+  own farthest, or a nearby map curve's) × `UNION_MAX_RMS_M`: a far view of a mapped wall then
+  folds in at its small weight (it neither extends nor redraws a closer view's curve), and a
+  closer view redraws a wall drawn from far, instead of either drawing the wall again beside
+  itself.
 - Closed curves are not represented: a pillar seen from all sides stays two or more curves that
   overlap at their ends.
 Curves are immutable values: a curve the map did not change is the very same object afterwards.
@@ -406,9 +407,10 @@ class CurveMap:
         return [live(c) for c in out]
 
     def _wide_twin(self, curve: Curve, view_scale: float) -> int | None:
-        """The map curve an unmatched observation matches at the integration gate widened by the
-        larger range scale of the two (the observation's farthest sample, the map curve's best
-        view) × `UNION_MAX_RMS_M` (= range × `VIEW_HEADING_TOL`); None if none, or both near."""
+        """The map curve an observation not folded at the integration gate matches at that gate
+        widened by the larger range scale of the two (the observation's farthest sample, the map
+        curve's best view) × `UNION_MAX_RMS_M` (= range × `VIEW_HEADING_TOL`); None if none, or
+        both near."""
         p, index = self.params.integrate, self._get_index()
         if index is None:
             return None
