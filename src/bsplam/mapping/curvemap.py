@@ -125,8 +125,9 @@ class _Entry(NamedTuple):
 class _Index:
     """All map curves' samples, bucketed for nearest queries; `slot` k is the k-th curve of `ids`."""
 
-    def __init__(self, ids: list[int], samples: list[CurveSamples]) -> None:
+    def __init__(self, ids: list[int], samples: list[CurveSamples], max_scale: float) -> None:
         self.ids = np.array(ids, dtype=np.int64)
+        self.max_scale = max_scale  # the largest range scale of the curves (`_Entry.scale`)
         counts = [len(c.points) for c in samples]
         self.points = np.concatenate([c.points for c in samples])
         self.s = np.concatenate([c.s for c in samples])
@@ -287,7 +288,7 @@ class CurveMap:
         back from a `curves.json`, or a saved state to localize against."""
         m = cls(params)
         for c in curves:
-            m._add(c, 1.0)
+            m._add(CurveSamples.of(c), 1.0)
         return m
 
     # -- reading ----------------------------------------------------------------------------
@@ -311,7 +312,8 @@ class CurveMap:
     def _get_index(self) -> _Index | None:
         if self._index is None and self._entries:
             ids = list(self._entries)
-            self._index = _Index(ids, [self._entries[i].samples for i in ids])
+            entries = [self._entries[i] for i in ids]
+            self._index = _Index(ids, [e.samples for e in entries], max(e.scale for e in entries))
         return self._index
 
     # -- queries ----------------------------------------------------------------------------
@@ -398,7 +400,7 @@ class CurveMap:
                 twin = self._wide_twin(curve, float(scale.max()))
                 cid = twin if twin is not None and self._fold(twin, view, scale) else None
             if cid is None:
-                cid = self._add(curve, 1.0, float(np.median(scale)))
+                cid = self._add(view, 1.0, float(np.median(scale)))
             changed.add(cid)
             out.append(cid)
         for cid in sorted(changed):
@@ -414,7 +416,7 @@ class CurveMap:
         p, index = self.params.integrate, self._get_index()
         if index is None:
             return None
-        most = max(view_scale, max(e.scale for e in self._entries.values()))
+        most = max(view_scale, index.max_scale)
         if most <= 1.0:
             return None
         probe = curve.sample(p.spacing_m)
@@ -429,14 +431,14 @@ class CurveMap:
         matches = self.associate([curve], wide)
         return min(matches, key=lambda m: m.mean_distance).map_id if matches else None
 
-    def _add(self, curve: Curve, weight: float, scale: float = 1.0) -> int:
+    def _add(self, samples: CurveSamples, weight: float, scale: float = 1.0) -> int:
         cid = self._next_id
         self._next_id += 1
-        self._set(cid, curve, weight, scale)
+        self._set(cid, samples, weight, scale)
         return cid
 
-    def _set(self, cid: int, curve: Curve, weight: float, scale: float) -> None:
-        self._entries[cid] = _Entry(curve, CurveSamples.of(curve), weight, scale)
+    def _set(self, cid: int, samples: CurveSamples, weight: float, scale: float) -> None:
+        self._entries[cid] = _Entry(samples.curve, samples, weight, scale)
         self._index = None
         self._curves = None
 
@@ -454,7 +456,7 @@ class CurveMap:
             return False
         view_scale = float(np.median(scale))  # a far view counts 1 / scale² of an observation
         weight = min(e.weight + view_scale**-2, self.params.max_weight)
-        self._set(cid, new, weight, min(e.scale, view_scale))
+        self._set(cid, CurveSamples.of(new), weight, min(e.scale, view_scale))
         return True
 
     def _absorb(self, cid: int, other: int) -> bool:
@@ -465,7 +467,7 @@ class CurveMap:
             return False
         self._remove(other)
         weight = min(e.weight + o.weight, self.params.max_weight)
-        self._set(cid, new, weight, min(e.scale, o.scale))
+        self._set(cid, CurveSamples.of(new), weight, min(e.scale, o.scale))
         return True
 
     def _merge_overlapping(self, cid: int) -> list[tuple[int, int]]:
