@@ -55,6 +55,7 @@ from bsplam.geometry.curve import Curve
 from bsplam.geometry.se2 import Pose, wrap_angle
 from bsplam.localization.curve_index import CurveIndex
 from bsplam.localization.refine import point_normals, refine
+from bsplam.localization.visibility import seen_through
 from bsplam.mapping.curvemap import CurveMap
 from bsplam.scan import Scan
 
@@ -333,11 +334,17 @@ def close_loops(keyframes: Sequence[Keyframe]) -> LoopClosure:
     )
 
 
-def rebuild_map(keyframes: Sequence[Keyframe], poses: np.ndarray) -> CurveMap:
-    """A new curve map: each keyframe's curves folded in, in order, at its pose (N, 3)."""
+def rebuild_map(
+    keyframes: Sequence[Keyframe], poses: np.ndarray, clear_seen_through: bool = False
+) -> CurveMap:
+    """A new curve map: each keyframe's curves folded in, in order, at its pose (N, 3);
+    `clear_seen_through`: after the map curves its scan sees through there are removed (as the
+    replay's online map: `seen_through`)."""
     curve_map = CurveMap()
     for k, p in zip(keyframes, poses, strict=True):
         pose = Pose(*p)
+        if clear_seen_through:
+            curve_map.remove(seen_through(k.scan, pose, curve_map))
         curve_map.integrate([c.transformed(pose) for c in k.curves], pose[:2])
     return curve_map
 

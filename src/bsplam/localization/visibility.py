@@ -11,7 +11,7 @@ or that it contradicts, mean things to match that do not match.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numba
 import numpy as np
@@ -19,6 +19,9 @@ import numpy as np
 from bsplam.geometry.se2 import Pose
 from bsplam.localization.curve_index import CurveIndex
 from bsplam.scan import Scan
+
+if TYPE_CHECKING:
+    from bsplam.mapping.curvemap import CurveMap
 
 AGREEMENT_TOLERANCE = 0.1  # [m] range agreement: 10 σ of the near laser noise, ≥ 2.5 σ at 4 m,
 # plus a few cm of pose error before the correction ...
@@ -30,6 +33,12 @@ NO_RETURN_FREE_RANGE = 20.0  # [m] a no-return beam of a laser reaching at most 
 # 80 m: its no-returns are no evidence
 MIN_INCIDENCE_COS = 0.3  # a sample seen at more than ~72° from its normal is grazing: the nearest
 # beam hits the same wall metres away in range, so it is not counted
+
+SEEN_THROUGH_M = 1.0  # [m] a map curve the beams go through along this much of it ...
+SEEN_THROUGH_SHARE = 0.6  # ... and along this share of what they test is not there
+# (`seen_through`): the clinic log's corridor walls mapped 0.3-0.6 m apart from poses that drifted
+# along it, a fan the next scans saw through (scan 172: 300 of 535 map samples in view
+# contradicted, no correction; 0.69 confirmed once four such copies were removed)
 
 
 class MapAgreement(NamedTuple):
@@ -66,15 +75,17 @@ def _nearest_beam(phi, n, regular, angle_min, angle_increment, angles, order, so
     return beam, abs(angles[beam] - phi) <= step
 
 
+OUT_OF_VIEW, UNTESTED, CONFIRMED, CONTRADICTED = 0, 1, 2, 3  # a map sample's verdict: in view
+# or not, and then occluded or without a valid return (UNTESTED), confirmed or contradicted
+
+
 @numba.njit(cache=True)
-def _agreement_counts(local, nrm, c, s, ranges, range_min, no_return_free, range_max, beams):  # noqa: ANN001,ANN202,E501
-    """(in view, confirmed, contradicted) of the map samples `local` (laser frame) with their
-    map-frame unit normals `nrm`, the laser's heading being (cos, sin) = (c, s); `beams`: the
-    arguments of `_nearest_beam` after the angle. A beam is valid as in `Scan.valid`, tested
-    here for the beams the samples fall on (the mask of all of them cost ~10 µs a call)."""
-    in_view = 0
-    confirmed = 0
-    contradicted = 0
+def _verdicts(local, nrm, c, s, ranges, range_min, no_return_free, range_max, beams):  # noqa: ANN001,ANN202,E501
+    """Verdict of each map sample `local` (laser frame) with its map-frame unit normal `nrm`, the
+    laser's heading being (cos, sin) = (c, s): OUT_OF_VIEW, UNTESTED, CONFIRMED or CONTRADICTED.
+    `beams`: the arguments of `_nearest_beam` after the angle. A beam is valid as in `Scan.valid`,
+    tested here for the beams the samples fall on (the mask of all of them cost ~10 µs a call)."""
+    out = np.full(local.shape[0], OUT_OF_VIEW, np.int8)
     for k in range(local.shape[0]):
         lx = local[k, 0]
         ly = local[k, 1]
@@ -86,7 +97,7 @@ def _agreement_counts(local, nrm, c, s, ranges, range_min, no_return_free, range
         tol = max(AGREEMENT_TOLERANCE, AGREEMENT_TOLERANCE_REL * rho)
         if not (in_fov and facing and rho < range_max - tol):
             continue
-        in_view += 1
+        out[k] = UNTESTED
         r = ranges[beam]
         # no return: free up to range_max
         through = no_return_free and ((not math.isfinite(r) and r > 0) or r >= range_max)
@@ -95,20 +106,20 @@ def _agreement_counts(local, nrm, c, s, ranges, range_min, no_return_free, range
             continue
         measured = range_max if through else r
         if abs(measured - rho) <= tol:
-            confirmed += 1
-        if measured > rho + tol:
-            contradicted += 1
-    return in_view, confirmed, contradicted
+            out[k] = CONFIRMED
+        elif measured > rho + tol:
+            out[k] = CONTRADICTED
+    return out
 
 
-def map_agreement(scan: Scan, pose: Pose, index: CurveIndex) -> MapAgreement:
-    """Compare the map samples in view of the laser at robot `pose` (map frame) with the beams.
-    The per-sample tests run compiled (a Python pass cost ~25 numpy calls, ~0.15 ms a scan)."""
+def sample_verdicts(scan: Scan, pose: Pose, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """(K,) int8 verdicts (OUT_OF_VIEW, UNTESTED, CONFIRMED, CONTRADICTED) of map samples `points` (K, 2) with unit
+    `normals` (K, 2), map frame, seen by `scan` from robot `pose`. Compiled: a Python pass cost ~25
+    numpy calls, ~0.15 ms a scan."""
+    if not len(points):
+        return np.zeros(0, np.int8)
     laser = pose.compose(scan.laser_pose)
-    pts, n = index.within(np.array([laser.x, laser.y]), scan.range_max)
-    if not len(pts):
-        return MapAgreement(0, 0, 0)
-    local = laser.inverse_transform_points(pts)
+    local = laser.inverse_transform_points(points)
     regular = scan.angles_override is None
     if regular:  # the beam follows from the angle: no table
         angles, order, step = np.zeros(0), np.zeros(0, np.int64), math.inf
@@ -128,16 +139,41 @@ def map_agreement(scan: Scan, pose: Pose, index: CurveIndex) -> MapAgreement:
         sorted_angles,
         step,
     )
-    return MapAgreement(
-        *_agreement_counts(
-            np.ascontiguousarray(local),
-            np.ascontiguousarray(n),
-            math.cos(laser.theta),
-            math.sin(laser.theta),
-            np.ascontiguousarray(scan.ranges, dtype=float),
-            float(scan.range_min),
-            scan.range_max <= NO_RETURN_FREE_RANGE,
-            float(scan.range_max),
-            beams,
-        )
+    return _verdicts(
+        np.ascontiguousarray(local),
+        np.ascontiguousarray(normals),
+        math.cos(laser.theta),
+        math.sin(laser.theta),
+        np.ascontiguousarray(scan.ranges, dtype=float),
+        float(scan.range_min),
+        scan.range_max <= NO_RETURN_FREE_RANGE,
+        float(scan.range_max),
+        beams,
     )
+
+
+def map_agreement(scan: Scan, pose: Pose, index: CurveIndex) -> MapAgreement:
+    """Compare the map samples in view of the laser at robot `pose` (map frame) with the beams."""
+    laser = pose.compose(scan.laser_pose)
+    pts, n = index.within(np.array([laser.x, laser.y]), scan.range_max)
+    counts = np.bincount(sample_verdicts(scan, pose, pts, n), minlength=4)
+    in_view = int(counts[UNTESTED:].sum())
+    return MapAgreement(in_view, int(counts[CONFIRMED]), int(counts[CONTRADICTED]))
+
+
+def seen_through(scan: Scan, pose: Pose, curve_map: CurveMap) -> list[int]:
+    """Ids of the map curves `scan` sees through from robot `pose`: at least SEEN_THROUGH_M of
+    each contradicted, and SEEN_THROUGH_SHARE of what its beams test. A copy of a wall mapped from
+    a pose that was off, or a door since opened: the laser returns from beyond it."""
+    laser = pose.compose(scan.laser_pose)
+    ids, pts, normals, spacing = curve_map.samples_within((laser.x, laser.y), scan.range_max)
+    if not len(ids):
+        return []
+    verdict = sample_verdicts(scan, pose, pts, normals)
+    keys, slot = np.unique(ids, return_inverse=True)
+    contradicted = np.bincount(slot, verdict == CONTRADICTED, len(keys))
+    tested = contradicted + np.bincount(slot, verdict == CONFIRMED, len(keys))
+    gone = (contradicted * spacing >= SEEN_THROUGH_M) & (
+        contradicted >= SEEN_THROUGH_SHARE * tested
+    )
+    return [int(k) for k in keys[gone]]

@@ -130,6 +130,7 @@ class _Index:
         self.max_scale = max_scale  # the largest range scale of the curves (`_Entry.scale`)
         counts = [len(c.points) for c in samples]
         self.points = np.concatenate([c.points for c in samples])
+        self.tangents = np.concatenate([c.tangents for c in samples])
         self.s = np.concatenate([c.s for c in samples])
         self.slot = np.repeat(np.arange(len(samples)), counts)
         ends = np.cumsum(counts)
@@ -364,6 +365,24 @@ class CurveMap:
         return NearestOnMap(ids, pr.foot, pr.distance, normal)
 
     # -- growing ----------------------------------------------------------------------------
+    def samples_within(
+        self, center: tuple[float, float], radius: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """The map curves' samples within `radius` [m] of `center` (x, y): per sample its curve's
+        id (K,), point (K, 2) and unit left normal (K, 2); and the samples' spacing [m]."""
+        index = self._get_index()
+        if index is None:
+            return np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros((0, 2)), MAP_SPACING_M
+        k = np.asarray(index.tree.query_ball_point(np.asarray(center, float), radius), np.int64)
+        t = index.tangents[k]
+        normals = np.column_stack([-t[:, 1], t[:, 0]]) if len(k) else np.zeros((0, 2))
+        return index.ids[index.slot[k]], index.points[k], normals, MAP_SPACING_M
+
+    def remove(self, curve_ids: Sequence[int]) -> None:
+        """Take these curves out of the map (a wall the laser sees through: `seen_through`)."""
+        for cid in curve_ids:
+            self._remove(cid)
+
     def integrate(
         self, observed: Sequence[Curve], viewpoint: tuple[float, float] | None = None
     ) -> list[int]:

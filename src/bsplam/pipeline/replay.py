@@ -56,6 +56,7 @@ from bsplam.localization.localizer import (
     Localizer,
     LocalizerParams,
 )
+from bsplam.localization.visibility import seen_through
 from bsplam.mapping.curvemap import CurveMap
 from bsplam.mapping.fitting import extract_curves
 from bsplam.mapping.occupancy import RESOLUTION, OccupancyGrid, OccupancyGridBuilder
@@ -142,6 +143,7 @@ class Replayer:
         self.before_stale: Pose | None = None  # the estimate when the odometry went stale
         self.last_keyframe: Pose | None = None
         self.keyframe_count = 0  # map updates
+        self.seen_through_count = 0  # map curves removed for the laser seeing through them
         self.keyframes: list[Keyframe] = []  # ...kept for the loop closure (with `loop_closure`)
         self.status: Counter[str] = Counter()
         self.diagnostics: list[tuple] = []  # one DIAGNOSTIC_COLUMNS row per localized scan
@@ -208,7 +210,8 @@ class Replayer:
     ) -> None:
         """Integrate the scan's curves at keyframes (KEYFRAME_DISTANCE / KEYFRAME_ANGLE apart),
         unless the correction failed on a map in view (then the pose is only a prediction) that
-        does not confirm the prediction (`_new_ground`)."""
+        does not confirm the prediction (`_new_ground`); a corrected keyframe first removes the
+        map curves its laser sees through (`seen_through`)."""
         if quality is None or (quality.status in _NO_INTEGRATION and not _new_ground(quality)):
             return
         pose, last = self.pose, self.last_keyframe
@@ -219,6 +222,10 @@ class Replayer:
                 and abs(moved.theta) < KEYFRAME_ANGLE
             ):
                 return
+        if quality.status is LocalizationStatus.CORRECTED:
+            gone = seen_through(rec.scan, pose, self.curve_map)
+            self.curve_map.remove(gone)
+            self.seen_through_count += len(gone)
         self.curve_map.integrate([c.transformed(pose) for c in observed], pose[:2])
         self.last_keyframe = pose
         self.keyframe_count += 1
@@ -306,7 +313,7 @@ def _close_loops(result: ReplayResult, keyframes: list[Keyframe], log: CarmenLog
     result.est = corrected_trajectory(
         result.est, np.zeros(len(result.est), dtype=int), keyframes, closed.poses
     )
-    result.curves = list(rebuild_map(keyframes, closed.poses).curves)
+    result.curves = list(rebuild_map(keyframes, closed.poses, clear_seen_through=True).curves)
     grid = OccupancyGridBuilder(result.options.map_resolution)
     for pose, rec in zip(result.est, islice(log, len(result.est)), strict=True):
         grid.add_scan(Pose(*pose), rec.scan)
@@ -339,6 +346,7 @@ def _result(
         extra={
             "odometry_only": options.odometry_only,
             "keyframes": system.keyframe_count,
+            "curves_seen_through": system.seen_through_count,
             "localization": dict(sorted(system.status.items())),
         },
     )
