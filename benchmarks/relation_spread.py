@@ -1,7 +1,7 @@
 """How much a log's relation error owes to chance: the same replay started a few scans late.
 
 A replay is thousands of closed-loop corrections, and one different correction early sends the
-map elsewhere. Intel's robot stands still for its first 142 scans, so dropping the first k of them
+map elsewhere. Intel's robot reports no motion for its first 143 scans, so dropping the first k of them
 changes nothing a user would call the input, yet the relation error moves: a figure from one start
 is one draw. This replays the log from each offset (in parallel) and prints each draw and their
 median (relations are relative motions: the start frame does not matter).

@@ -386,3 +386,38 @@ def test_stale_odometry_during_a_turn_is_not_counted_twice(stale: int) -> None:
             odom = truth
         system.step(LogRecord(0.1 * k, odom, laser.scan(truth, rng)))
         assert abs(system.pose.theta - truth.theta) < 0.02, k
+
+
+ROOM = [  # 9 × 4 m, the laser (4 m) sees the side walls and the east end
+    [-3.0, -2.0, 4.0, -2.0], [4.0, -2.0, 4.0, 2.0], [4.0, 2.0, -3.0, 2.0], [-3.0, 2.0, -3.0, -2.0],
+]  # fmt: skip
+DOOR = [2.5, -2.0, 2.5, 2.0]  # [m] a partition across the room, closed for the first scans
+
+
+@pytest.mark.parametrize("door_opens", [False, True])
+def test_a_wall_the_laser_now_sees_through_leaves_the_map(door_opens: bool) -> None:
+    """The robot drives east towards a closed partition, mapping it; then (door_opens) it is
+    gone and the beams return from the end wall 1.5 m behind where it stood: the corrected
+    keyframes remove it from the map and map the end wall. Kept closed, it stays."""
+    from scene_helpers import world_of
+
+    from bsplam.io.carmen import LogRecord
+    from bsplam.pipeline.replay import Replayer
+
+    closed, opened = Laser(world_of([*ROOM, DOOR])), Laser(world_of(ROOM))
+    rng = np.random.default_rng(5)
+    system = Replayer(ReplayOptions())
+    for k in range(13):
+        truth = Pose(0.1 * k, 0.0, 0.0)
+        laser = opened if door_opens and k >= 6 else closed
+        system.step(LogRecord(0.1 * k, truth, laser.scan(truth, rng)))
+        assert math.hypot(system.pose.x - truth.x, system.pose.y - truth.y) < 0.02, k
+    points = np.vstack([c.sample(0.05) for c in system.curve_map.curves])
+    across = np.abs(points[:, 1]) < 1.8  # off the side walls
+    on_door = np.sum(across & (np.abs(points[:, 0] - 2.5) < 0.05))
+    on_end = np.sum(across & (np.abs(points[:, 0] - 4.0) < 0.05))
+    if door_opens:
+        assert system.seen_through_count >= 1
+        assert on_door == 0 and on_end > 40  # 2 m of the end wall mapped
+    else:
+        assert system.seen_through_count == 0 and on_door > 40

@@ -8,10 +8,9 @@ The log dictates the motion. The data of one scan flows one way, each arrow in o
 `replay()` reads the log lazily and feeds the replayer; with `loop_closure` the keyframe pose graph
 (`backend.loop_closure`, as `bsplam run` closes its map) then corrects the trajectory and the curve
 map, and a second pass over the log redraws the occupancy grid at the corrected poses. Off by
-default: on Intel it brought the relation error from 0.047 to 0.020 m, but on MIT CSAIL it moved
-the keyframes 20 m RMS and bent the map (that log's odometry jumps between keyframes: increments up
-to 2.8e5 χ² from the online estimate's, in the odometry model's information; simulated runs
-stay ≤ 210), and nothing yet tells such a log from a good one.
+default: on Intel it brings the relation error from 0.067 to 0.029 m, and on MIT CSAIL it keeps
+the map a building now that stale odometry is not counted twice (before, it moved the keyframes
+20 m RMS and bent the map), but it has been measured on these two logs only.
 `write_outputs()` writes DIR (CONTRACT §5 names, ipc timestamps in the TUM files);
 `replay_metrics()` is metrics.json.
 
