@@ -113,9 +113,9 @@ def _verdicts(local, nrm, c, s, ranges, range_min, no_return_free, range_max, be
 
 
 def sample_verdicts(scan: Scan, pose: Pose, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
-    """(K,) int8 verdicts (OUT_OF_VIEW, UNTESTED, CONFIRMED, CONTRADICTED) of map samples `points` (K, 2) with unit
-    `normals` (K, 2), map frame, seen by `scan` from robot `pose`. Compiled: a Python pass cost ~25
-    numpy calls, ~0.15 ms a scan."""
+    """(K,) int8 verdicts (OUT_OF_VIEW, UNTESTED, CONFIRMED, CONTRADICTED) of map samples
+    `points` (K, 2) with unit `normals` (K, 2), map frame, seen by `scan` from robot `pose`.
+    Compiled: a Python pass cost ~25 numpy calls, ~0.15 ms a scan."""
     if not len(points):
         return np.zeros(0, np.int8)
     laser = pose.compose(scan.laser_pose)

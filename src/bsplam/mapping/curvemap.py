@@ -130,7 +130,8 @@ class _Index:
         self.max_scale = max_scale  # the largest range scale of the curves (`_Entry.scale`)
         counts = [len(c.points) for c in samples]
         self.points = np.concatenate([c.points for c in samples])
-        self.tangents = np.concatenate([c.tangents for c in samples])
+        t = np.concatenate([c.tangents for c in samples])
+        self.normals = np.column_stack([-t[:, 1], t[:, 0]])  # unit left normals of the samples
         self.s = np.concatenate([c.s for c in samples])
         self.slot = np.repeat(np.arange(len(samples)), counts)
         ends = np.cumsum(counts)
@@ -373,10 +374,9 @@ class CurveMap:
         index = self._get_index()
         if index is None:
             return np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros((0, 2)), MAP_SPACING_M
-        k = np.asarray(index.tree.query_ball_point(np.asarray(center, float), radius), np.int64)
-        t = index.tangents[k]
-        normals = np.column_stack([-t[:, 1], t[:, 0]]) if len(k) else np.zeros((0, 2))
-        return index.ids[index.slot[k]], index.points[k], normals, MAP_SPACING_M
+        ball = index.tree.query_ball_point(np.asarray(center, float), radius, return_sorted=False)
+        k = np.asarray(ball, np.int64)
+        return index.ids[index.slot[k]], index.points[k], index.normals[k], MAP_SPACING_M
 
     def remove(self, curve_ids: Sequence[int]) -> None:
         """Take these curves out of the map (a wall the laser sees through: `seen_through`)."""
