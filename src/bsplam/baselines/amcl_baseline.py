@@ -184,17 +184,6 @@ class AmclBaseline:
         self.filter_updates = 0
         self.update_seconds: list[float] = []  # wall time of each filter update
 
-    @classmethod
-    def from_world(
-        cls,
-        world: World,
-        rng: np.random.Generator,
-        config: AmclConfig | None = None,
-        resolution: float = TRUE_MAP_RESOLUTION,
-    ) -> AmclBaseline:
-        """AMCL on the true map of `world`, in the start frame (AMCL's best case)."""
-        return cls(true_map(world, resolution), rng, config)
-
     def set_pose(self, pose: Pose, cov: tuple[float, float, float] = NAV2_INITIAL_COV) -> None:
         """Initial belief (Nav2's "initialpose"): Gaussian at `pose`, diagonal `cov` [m², m², rad²]."""
         self._init(pose, cov)
