@@ -150,10 +150,13 @@ def replay(
     out_dir = prepare_out_dir(out if out is not None else default_out_dir(log))
     with progress_reporter(f"bsplam replay {log.name}", unit="scans") as update:
         try:
-            result = run_replay(log, options, update)
+            result = run_replay(log, options, update, update.phase)
         except KeyboardInterrupt:
             print("bsplam: interrupted before the first scan; nothing written", file=sys.stderr)
             raise typer.Exit(130) from None
+        update.phase(f"writing the outputs to {out_dir}")
+        with deferred_interrupts() as came:
+            write_outputs(result, out_dir)
     s = result.stats
     if s.skipped_lines:
         print(
@@ -161,8 +164,6 @@ def replay(
             f"{s.first_bad_line} ({s.first_bad_reason})",
             file=sys.stderr,
         )
-    with deferred_interrupts() as came:
-        write_outputs(result, out_dir)
     m = replay_metrics(result)
     table = Table(title=f"bsplam replay {log.name} → {out_dir}")
     table.add_column("metric")
@@ -238,11 +239,13 @@ def run(
     kidnaps = tuple(kidnap or ())
     with progress_reporter(f"bsplam run {world}") as update:
         if compare:
-            outcome = execute_compare(world, seed, kidnaps, max_steps, out, explorer, update)
+            outcome = execute_compare(
+                world, seed, kidnaps, max_steps, out, explorer, update, phase=update.phase
+            )
         else:
             outcome = execute_run(
                 world, seed, kidnaps, max_steps, out, odometry_only, explorer, update,
-                loop_closure=not no_loop_closure,
+                loop_closure=not no_loop_closure, phase=update.phase,
             )  # fmt: skip
     metrics = outcome.metrics
     table = Table(title=f"bsplam run {metrics['world']} (seed {seed}) → {outcome.out_dir}")

@@ -9,12 +9,25 @@ from collections.abc import Callable, Iterator
 
 LINE_INTERVAL_S = 5.0  # without a terminal (CI logs, pipes), one progress line this often
 
+PhaseCallback = Callable[[str | None], None]  # what runs now besides the count; None: the count
+
+
+class ProgressReporter:
+    """`reporter(done, total)` counts steps (total None when unknown); `reporter.phase(text)`
+    names work that the count does not show (a loop closure, the outputs being written),
+    `reporter.phase(None)` goes back to the count."""
+
+    def __init__(self, update: Callable[[int, int | None], None], phase: PhaseCallback) -> None:
+        self._update = update
+        self.phase = phase
+
+    def __call__(self, done: int, total: int | None) -> None:
+        self._update(done, total)
+
 
 @contextlib.contextmanager
-def progress_reporter(
-    label: str, unit: str = "steps"
-) -> Iterator[Callable[[int, int | None], None]]:
-    """Yields `update(done, total)`; total None when unknown."""
+def progress_reporter(label: str, unit: str = "steps") -> Iterator[ProgressReporter]:
+    """Yields a `ProgressReporter` drawing on standard error."""
     from rich.console import Console
 
     err = Console(stderr=True)
@@ -31,7 +44,12 @@ def progress_reporter(
         )
         with bar:
             task = bar.add_task(label, total=None)
-            yield lambda done, total: bar.update(task, completed=done, total=total)
+            yield ProgressReporter(
+                lambda done, total: bar.update(task, completed=done, total=total),
+                lambda text: bar.update(
+                    task, description=label if text is None else f"{label}: {text}"
+                ),
+            )
         return
     last = [time.monotonic()]
 
@@ -42,4 +60,8 @@ def progress_reporter(
             of = f"/{total}" if total else ""
             print(f"{label}: {done}{of} {unit}", file=sys.stderr, flush=True)
 
-    yield line
+    def phase(text: str | None) -> None:
+        if text is not None:
+            print(f"{label}: {text}", file=sys.stderr, flush=True)
+
+    yield ProgressReporter(line, phase)

@@ -225,6 +225,20 @@ def test_out_that_is_a_file_is_refused(tmp_path: Path) -> None:
     assert p.returncode == 2 and "--out" in p.stderr
 
 
+def test_the_work_after_the_steps_is_named_on_standard_error(tmp_path: Path) -> None:
+    """Without a terminal, the loop closure and the writing of the outputs each get a line on
+    standard error when they start (on lirmm they take about half a minute after the last step)."""
+    cmd = [sys.executable, "-m", "bsplam", "run", str(WORLD), "--out", str(tmp_path / "o"),
+           "--max-steps", "150"]  # fmt: skip
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    lines = p.stderr.splitlines()
+    closure = [i for i, ln in enumerate(lines) if "loop closure over" in ln and "keyframes" in ln]
+    writing = [i for i, ln in enumerate(lines) if f"writing the outputs to {tmp_path / 'o'}" in ln]
+    assert len(closure) == 1 and len(writing) == 1 and closure[0] < writing[0], p.stderr
+    assert (tmp_path / "o" / "metrics.json").exists()
+
+
 def test_loop_closure_reports_the_online_estimate_it_corrected(full_run) -> None:
     """The pose graph runs after the exploration: without it the same run's estimate is the
     online one, to the digit, and the corrected map is at least as close to the walls."""

@@ -63,6 +63,7 @@ from bsplam.metrics import RelationErrors, relation_errors
 from bsplam.pipeline.interrupts import deferred_interrupts
 
 ProgressCallback = Callable[[int, int], None]  # (scans done, expected total)
+PhaseCallback = Callable[[str | None], None]  # names work besides the scans; None: scans again
 # A scan's curves join the curve map once the robot moved this far from the last keyframe: dense
 # enough that consecutive keyframes overlap widely (a 4 m-range laser sees 3 m past it), sparse
 # enough that the map is not refitted at every scan of a robot standing still.
@@ -257,10 +258,14 @@ def check_inputs(log_path: str | Path, options: ReplayOptions) -> CarmenLog:
 
 
 def replay(
-    log_path: str | Path, options: ReplayOptions, progress: ProgressCallback | None = None
+    log_path: str | Path,
+    options: ReplayOptions,
+    progress: ProgressCallback | None = None,
+    phase: PhaseCallback | None = None,
 ) -> ReplayResult:
     """Replay the log; Ctrl-C or SIGTERM stops it early with what was done (`interrupted`: the
-    online estimate, not loop-closed)."""
+    online estimate, not loop-closed). `progress(scans, total)` after each scan, `phase(text)`
+    when work besides the scans starts (counting the log's laser lines, the loop closure)."""
     log = check_inputs(log_path, options)
     relations = read_relations(options.relations) if options.relations else None
     system = Replayer(options)
@@ -271,7 +276,11 @@ def replay(
     # would become a SystemError)
     with deferred_interrupts() as stop:
         try:
+            if phase:
+                phase("counting the log's laser lines")
             total = log.count_laser_lines() if progress else 0
+            if phase:
+                phase(None)
             if options.max_scans is not None:
                 total = min(total, options.max_scans)
             for k, rec in enumerate(islice(log, options.max_scans)):
@@ -290,6 +299,8 @@ def replay(
     with deferred_interrupts() as came:  # a signal now would lose every scan done
         result = _result(system, log, options, scan_ms, time.perf_counter() - t_start, interrupted)
         if options.loop_closure and not interrupted and len(system.keyframes) >= 2:
+            if phase:
+                phase(f"loop closure over {len(system.keyframes)} keyframes")
             _close_loops(result, system.keyframes, log)
         if relations is not None:
             result.relations = relation_errors(result.times, result.est, relations)

@@ -98,6 +98,7 @@ class RunResult:
 
 
 ProgressCallback = Callable[[int, int], None]
+PhaseCallback = Callable[[str | None], None]  # names work besides the steps; None: steps again
 
 
 @dataclass
@@ -211,6 +212,7 @@ class SplamRun:
         self._last_key: Pose | None = None
         self._correction: Pose | None = None  # this step's localization correction (detector)
         self._bumped = False
+        self._phase: PhaseCallback = _no_phase
         self._distance = 0.0
         self._collisions = 0
         self._done = False
@@ -317,6 +319,7 @@ class SplamRun:
         epochs = self._epochs(len(self.est_log))
         entries = [(k, p, s) for k, _, p, s in (self.keyframes[i] for i in mine)]
         kfs = self._keyframes(entries, self.odom_log, epochs)
+        self._phase(f"loop closure at step {self.step} over {len(kfs)} keyframes")
         closed = close_loops(kfs)
         est = np.array(
             [in_frame[self.est_frames[t]].compose(Pose(*self.est_log[t])).as_array() for t in steps]
@@ -328,6 +331,7 @@ class SplamRun:
         for i, kf, p in zip(mine, kfs, closed.poses, strict=True):
             self.keyframes[i] = (kf.step, self.frame, Pose(*p), kf.scan)
         self.curve_map = rebuild_map(kfs, closed.poses)
+        self._phase(None)
         self.closures.append(self.step)
         return MapCorrection(kfs, closed.poses)
 
@@ -478,7 +482,12 @@ class SplamRun:
         self._distance += before.distance_to(res.true_pose)
 
     # -- the run ---------------------------------------------------------------------------------
-    def run(self, progress: ProgressCallback | None = None) -> RunResult:
+    def run(
+        self, progress: ProgressCallback | None = None, phase: PhaseCallback | None = None
+    ) -> RunResult:
+        """Step to the end; `progress(step, max_steps)` after each step, `phase(text)` when work
+        besides the steps starts (a loop closure), `phase(None)` when the steps go on."""
+        self._phase = phase or _no_phase
         start = self.world.start
         gt, est, odom, step_ms = [], self.est_log, self.odom_log, []
         t_run = time.perf_counter()
@@ -602,6 +611,7 @@ class SplamRun:
 
         epochs = self._epochs(len(est))
         kfs = self._keyframes(keyframes, odom, epochs)
+        self._phase(f"loop closure over {len(kfs)} keyframes")
         closed = close_loops(kfs)
         new_est = corrected_trajectory(est, epochs, kfs, closed.poses)
         new_curves = list(rebuild_map(kfs, closed.poses).curves)
@@ -655,6 +665,10 @@ class MapCorrection:
         from bsplam.backend.loop_closure import with_keyframe
 
         return Pose(*with_keyframe(pose, self.keyframes[-1], self.poses[-1]))
+
+
+def _no_phase(text: str | None) -> None:
+    """The phase callback of a run nobody watches."""
 
 
 def make_explorer(name: str, world: World, rng: np.random.Generator):  # noqa: ANN201
@@ -736,6 +750,7 @@ def execute_run(
     progress: ProgressCallback | None = None,
     record_scans: bool = False,
     loop_closure: bool = True,
+    phase: PhaseCallback | None = None,
 ) -> RunOutcome:
     """Load, check, run and write one run; returns its metrics (what `bsplam run` and `bsplam
     sweep` do). Bad input raises `InputError` before anything is written."""
@@ -767,7 +782,9 @@ def execute_run(
 
     prepare_out_dir(out)  # refuse a bad --out before simulating anything
     with sigterm_as_interrupt():
-        result = SplamRun(world, options).run(progress)
+        result = SplamRun(world, options).run(progress, phase)
+    if phase:
+        phase(f"writing the outputs to {out}")
     with deferred_interrupts() as came:
         metrics = write_run_outputs(result, out)
     if came:  # a signal during the writing: the files are whole, metrics.json must say so
@@ -787,17 +804,20 @@ def execute_compare(
     out_dir: Path | None = None,
     explorer: str = "srt",
     progress: ProgressCallback | None = None,
+    phase: PhaseCallback | None = None,
 ) -> RunOutcome:
     """The paper's Fig. 5: the localized run in `out_dir`, the odometry-only run with the same
     seed in `out_dir/odometry-only`, and `figures/compare.png` side by side."""
     from bsplam.io.run_figures import write_compare_figure
 
-    loc = execute_run(world_ref, seed, kidnaps, max_steps, out_dir, False, explorer, progress)
+    loc = execute_run(
+        world_ref, seed, kidnaps, max_steps, out_dir, False, explorer, progress, phase=phase
+    )
     if loc.result.interrupted:
         return loc
     odo = execute_run(
         world_ref, seed, kidnaps, max_steps, loc.out_dir / "odometry-only", True, explorer,
-        progress,
+        progress, phase=phase,
     )  # fmt: skip
     write_compare_figure(
         loc.out_dir / "figures" / "compare.png",
