@@ -29,9 +29,6 @@ from bsplam.geometry.se2 import Pose
 from bsplam.io.worldfile import load_world
 from bsplam.pipeline.run import RunOptions, SplamRun
 
-ROTATION_SEARCH_RAD = 0.05  # best rotation about the start searched within ± this...
-ROTATION_STEPS = 1001  # ...on this many angles (0.1 mrad apart)
-
 
 class RecordingRun(SplamRun):
     """`SplamRun` that keeps the keyframes its final loop closure is given."""
@@ -49,14 +46,13 @@ def rmse(X: np.ndarray, T: np.ndarray) -> float:
 
 
 def best_rotation(X: np.ndarray, T: np.ndarray) -> tuple[float, float]:
-    """The rotation about the start [rad] that brings X's positions nearest T's, and the RMSE [m]
-    left after it."""
-    best = (math.inf, 0.0)
-    for a in np.linspace(-ROTATION_SEARCH_RAD, ROTATION_SEARCH_RAD, ROTATION_STEPS):
-        c, s = math.cos(a), math.sin(a)
-        turned = X[:, :2] @ np.array([[c, s], [-s, c]])
-        best = min(best, (float(np.sqrt(np.mean(np.sum((turned - T[:, :2]) ** 2, axis=1)))), a))
-    return best[1], best[0]
+    """The rotation about the start [rad] that brings X's positions nearest T's (least squares,
+    closed form: the angle of Σ x̄ t, x and t as complex numbers), and the RMSE [m] left after it."""
+    x, t = X[:, :2], T[:, :2]
+    a = math.atan2(float(np.sum(x[:, 0] * t[:, 1] - x[:, 1] * t[:, 0])), float(np.sum(x * t)))
+    c, s = math.cos(a), math.sin(a)
+    turned = x @ np.array([[c, s], [-s, c]])
+    return a, float(np.sqrt(np.mean(np.sum((turned - t) ** 2, axis=1))))
 
 
 def report(name: str, X: np.ndarray, T: np.ndarray) -> None:

@@ -12,6 +12,10 @@ LINE_INTERVAL_S = 5.0  # without a terminal (CI logs, pipes), one progress line 
 PhaseCallback = Callable[[str | None], None]  # what runs now besides the count; None: the count
 
 
+def no_phase(text: str | None) -> None:
+    """The phase callback when nobody watches."""
+
+
 class ProgressReporter:
     """`reporter(done, total)` counts steps (total None when unknown); `reporter.phase(text)`
     names work that the count does not show (a loop closure, the outputs being written),

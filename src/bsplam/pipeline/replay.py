@@ -61,9 +61,9 @@ from bsplam.mapping.fitting import extract_curves
 from bsplam.mapping.occupancy import RESOLUTION, OccupancyGrid, OccupancyGridBuilder
 from bsplam.metrics import RelationErrors, relation_errors
 from bsplam.pipeline.interrupts import deferred_interrupts
+from bsplam.progress import PhaseCallback, no_phase
 
 ProgressCallback = Callable[[int, int], None]  # (scans done, expected total)
-PhaseCallback = Callable[[str | None], None]  # names work besides the scans; None: scans again
 # A scan's curves join the curve map once the robot moved this far from the last keyframe: dense
 # enough that consecutive keyframes overlap widely (a 4 m-range laser sees 3 m past it), sparse
 # enough that the map is not refitted at every scan of a robot standing still.
@@ -266,6 +266,7 @@ def replay(
     """Replay the log; Ctrl-C or SIGTERM stops it early with what was done (`interrupted`: the
     online estimate, not loop-closed). `progress(scans, total)` after each scan, `phase(text)`
     when work besides the scans starts (counting the log's laser lines, the loop closure)."""
+    phase = phase or no_phase
     log = check_inputs(log_path, options)
     relations = read_relations(options.relations) if options.relations else None
     system = Replayer(options)
@@ -276,11 +277,9 @@ def replay(
     # would become a SystemError)
     with deferred_interrupts() as stop:
         try:
-            if phase:
-                phase("counting the log's laser lines")
+            phase("counting the log's laser lines")
             total = log.count_laser_lines() if progress else 0
-            if phase:
-                phase(None)
+            phase(None)
             if options.max_scans is not None:
                 total = min(total, options.max_scans)
             for k, rec in enumerate(islice(log, options.max_scans)):
@@ -299,8 +298,7 @@ def replay(
     with deferred_interrupts() as came:  # a signal now would lose every scan done
         result = _result(system, log, options, scan_ms, time.perf_counter() - t_start, interrupted)
         if options.loop_closure and not interrupted and len(system.keyframes) >= 2:
-            if phase:
-                phase(f"loop closure over {len(system.keyframes)} keyframes")
+            phase(f"loop closure over {len(system.keyframes)} keyframes")
             _close_loops(result, system.keyframes, log)
         if relations is not None:
             result.relations = relation_errors(result.times, result.est, relations)

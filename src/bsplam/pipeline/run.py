@@ -22,6 +22,7 @@ from bsplam.geometry.curve import Curve
 from bsplam.geometry.se2 import Pose, wrap_angle
 from bsplam.mapping.segmentation import SegmentationParams
 from bsplam.pipeline.interrupts import deferred_interrupts, sigterm_as_interrupt
+from bsplam.progress import PhaseCallback, no_phase
 from bsplam.scan import Scan
 from bsplam.sim.freespace import free_space
 from bsplam.sim.laser import Laser
@@ -98,7 +99,6 @@ class RunResult:
 
 
 ProgressCallback = Callable[[int, int], None]
-PhaseCallback = Callable[[str | None], None]  # names work besides the steps; None: steps again
 
 
 @dataclass
@@ -212,7 +212,7 @@ class SplamRun:
         self._last_key: Pose | None = None
         self._correction: Pose | None = None  # this step's localization correction (detector)
         self._bumped = False
-        self._phase: PhaseCallback = _no_phase
+        self._phase: PhaseCallback = no_phase
         self._distance = 0.0
         self._collisions = 0
         self._done = False
@@ -487,7 +487,7 @@ class SplamRun:
     ) -> RunResult:
         """Step to the end; `progress(step, max_steps)` after each step, `phase(text)` when work
         besides the steps starts (a loop closure), `phase(None)` when the steps go on."""
-        self._phase = phase or _no_phase
+        self._phase = phase or no_phase
         start = self.world.start
         gt, est, odom, step_ms = [], self.est_log, self.odom_log, []
         t_run = time.perf_counter()
@@ -667,10 +667,6 @@ class MapCorrection:
         return Pose(*with_keyframe(pose, self.keyframes[-1], self.poses[-1]))
 
 
-def _no_phase(text: str | None) -> None:
-    """The phase callback of a run nobody watches."""
-
-
 def make_explorer(name: str, world: World, rng: np.random.Generator):  # noqa: ANN201
     """The exploration strategy: the paper's SRT, or the frontier baseline."""
     from bsplam.exploration.srt import SRTExplorer, SRTParams
@@ -783,8 +779,7 @@ def execute_run(
     prepare_out_dir(out)  # refuse a bad --out before simulating anything
     with sigterm_as_interrupt():
         result = SplamRun(world, options).run(progress, phase)
-    if phase:
-        phase(f"writing the outputs to {out}")
+    (phase or no_phase)(f"writing the outputs to {out}")
     with deferred_interrupts() as came:
         metrics = write_run_outputs(result, out)
     if came:  # a signal during the writing: the files are whole, metrics.json must say so
