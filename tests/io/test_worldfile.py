@@ -451,6 +451,16 @@ def test_builtin_world_loads_with_free_start_and_stated_size(name):
     assert (x1 - x0, y1 - y0) == pytest.approx(SIZES[name], abs=0.05)
 
 
+HELD_OUT = sorted((Path(__file__).parents[2] / "benchmarks" / "worlds").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", HELD_OUT, ids=[p.stem for p in HELD_OUT])
+def test_every_held_out_world_loads_named_after_its_file_with_a_free_start(path):
+    w = load_world(str(path))
+    assert w.name == path.stem and w.description and "\n" not in w.description
+    assert w.distance_to_walls(np.array([w.start[:2]]))[0] >= w.robot.radius + 0.1
+
+
 def test_lirmm_is_at_least_40_by_20_and_not_much_more():
     x0, y0, x1, y1 = load_world("lirmm").bounds()
     assert 40 <= x1 - x0 <= 45 and 20 <= y1 - y0 <= 22
