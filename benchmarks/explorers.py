@@ -54,7 +54,7 @@ class Result:
 
 def make_explorer(kind: str, world: World, rng: np.random.Generator):  # noqa: ANN201
     if kind == "srt":
-        return SRTExplorer(world.robot, SRTParams(), rng)
+        return SRTExplorer(world.robot, SRTParams.for_laser(world.laser), rng)
     if kind == "frontier":
         return FrontierExplorer(world.robot, FrontierParams(), rng)
     raise SystemExit(f"unknown explorer {kind!r}: expected srt or frontier")

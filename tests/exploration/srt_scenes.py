@@ -120,7 +120,7 @@ def explore(
         tp = sim.robot.true_pose
         poses.append(tp)
         r = sim.laser.true_ranges(tp)
-        a = LASER.angles + tp.theta
+        a = world.laser.angles + tp.theta
         ends = np.column_stack([tp.x + r * np.cos(a), tp.y + r * np.sin(a)])
         fs.mark_beams(covered, np.array([tp.x, tp.y]), ends)
         d = explorer.step(sim.pose, sim.scan(), sim.bumped)

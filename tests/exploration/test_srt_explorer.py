@@ -3,6 +3,7 @@ truth: the world's free space, the bumper, the true trajectory)."""
 
 import copy
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -177,6 +178,25 @@ def test_the_root_is_built_from_two_views_half_a_turn_apart():
     root = d.new_node
     assert root.parent is None and np.all(root.lsr.seen)  # 240° + 240° half a turn apart
     assert root.pose == Pose(0.0, 0.0, 0.0)  # where the robot started, in the map frame
+
+
+SICK_180 = replace(LASER, n_beams=181, angle_min=-math.pi / 2, angle_increment=math.pi / 180)
+
+
+def test_a_laser_narrower_than_240_degrees_spins_at_every_node():
+    assert not SRTParams.for_laser(LASER).node_spin
+    assert SRTParams.for_laser(SICK_180).node_spin
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_with_a_180_degree_laser_every_node_sees_all_round_and_the_rooms_are_explored(seed):
+    world = replace(three_rooms(), laser=SICK_180)
+    run = explore(world, seed, SRTParams.for_laser(SICK_180), max_steps=12000)
+    ex = run.explorer
+    assert run.decisions[-1].done and ex.complete
+    assert all(np.all(ex.tree.node(i).lsr.seen) for i in range(len(ex.tree)))
+    assert run.coverage >= 0.9
+    assert run.collisions == 0
 
 
 def test_at_an_adopted_node_with_nothing_left_the_nearest_open_node_comes_first():

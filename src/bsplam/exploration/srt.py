@@ -17,8 +17,10 @@ unknown beyond (a probe point) another node has since seen, or seen a wall at.
 
 Also beyond the paper, where it is silent or where the 240° laser needs it (each is a
 parameter, so the paper's bare loop can be run for comparison):
-- the root is built from two scans half a turn apart, and a new node whose scan shows free,
-  unseen space beside it (outside the LSR's ±80° cone) turns to look there first;
+- the root is built from two scans half a turn apart (with a laser narrower than 240°, every
+  node is: the LSR is a star over the full circle, and a 180° laser's node would not see its
+  back half at all), and a new node whose scan shows free, unseen space beside it (outside the
+  LSR's ±80° cone) turns to look there first;
 - when all K candidates fail VALID_CONF while F is open, K more draws need only keep a metre
   from every node (two close nodes looking down one corridor otherwise block each other);
 - then, a door seen from the side (free beams between two nearer returns, too oblique to pass)
@@ -69,7 +71,7 @@ from bsplam.exploration.motion import NO_OBSTACLES, SegmentFollower, control_inp
 from bsplam.exploration.tree import Node, Tree
 from bsplam.geometry.se2 import Pose, wrap_angle
 from bsplam.scan import Scan
-from bsplam.sim.params import STEP_S, RobotParams
+from bsplam.sim.params import STEP_S, LaserParams, RobotParams
 
 UNSEEN_STEPS = 6  # step lengths tried per direction by `toward_unseen`
 GAP_SEARCH_BINS = 400  # bins (≈ 140°) searched for the far flank: a door beside the robot is wide
@@ -117,6 +119,10 @@ class SRTParams:
     # (a probe inside a thick obstacle is never seen), with the probes this close to it
     abandon_radius: float = 0.3
     root_spin: bool = True  # build the root from two scans half a turn apart
+    # ... and every node, for a laser narrower than the 240° the look-aside rules were made for
+    # (`for_laser`): the SRT's LSR is a star over the full circle, and a 180° laser's node sees
+    # nothing of its back half, so the frontier there is never drawn
+    node_spin: bool = False
     look_around: bool = True  # turn to look aside at a new node whose scan hints at a side opening
     look_cone: float = math.radians(80.0)  # beyond this bearing the 240° laser's LSR is too thin
     look_angle: float = math.radians(90.0)  # the look turn: the side opening comes into the cone
@@ -136,6 +142,11 @@ class SRTParams:
     laser_guard: bool = True
     guard_margin: float = 0.02
     guard_lookahead: float = 0.05
+
+    @classmethod
+    def for_laser(cls, laser: LaserParams) -> SRTParams:
+        """The defaults, with `node_spin` for a laser narrower than the default URG's 240°."""
+        return cls(node_spin=laser.fov < LaserParams().fov - 1e-6)
 
 
 @dataclass(frozen=True)
@@ -591,11 +602,13 @@ class SRTExplorer:
         self, pose: Pose, scan: Scan, parent: int | None, aim: np.ndarray | None = None
     ) -> Decision:
         """EXTEND_TREE at the robot's pose: at once from this scan, or after a look turn (the
-        root turns half a turn with `root_spin`; other nodes turn aside with `look_around` when
-        their scan hints at an opening outside the LSR's cone)."""
+        root turns half a turn with `root_spin`, every node with `node_spin`; other nodes turn
+        aside with `look_around` when their scan hints at an opening outside the LSR's cone)."""
         single = self._new_lsr([(IDENTITY, scan)])
         if parent is None:
             angle = math.pi if self.params.root_spin else 0.0
+        elif self.params.node_spin:
+            angle = math.copysign(math.pi, self._look_angle(pose, single) or 1.0)
         else:
             angle = self._look_angle(pose, single)
         if angle == 0.0:

@@ -675,7 +675,7 @@ def make_explorer(name: str, world: World, rng: np.random.Generator):  # noqa: A
         from bsplam.exploration.frontier import FrontierExplorer, FrontierParams
 
         return FrontierExplorer(world.robot, FrontierParams(), rng)
-    return SRTExplorer(world.robot, SRTParams(), rng)
+    return SRTExplorer(world.robot, SRTParams.for_laser(world.laser), rng)
 
 
 def occupancy_from_keyframes(
