@@ -18,6 +18,7 @@ from bsplam.kidnap.detector import (
     does_not_associate,
     refutes_unseen,
     view_contradicted,
+    view_left_refuted,
 )
 
 
@@ -99,6 +100,21 @@ def test_a_kidnap_into_open_space_is_seen_through_the_map_in_view() -> None:
     # the beams confirming the map in view, or too little of it tested, say nothing
     assert run([GOOD] * 5 + [replace(BLIND, map_agreement=0.9)] * 20) == []
     assert run([GOOD] * 5 + [replace(BLIND, map_tested=20)] * 20) == []
+
+
+# rotunda seed 1, carried from the end of a mapped corridor into a round hall: the hall's arc,
+# nothing of the map in view to correct against, and the corridor's last samples seen through
+LEFT_REFUTED = replace(NO_MAP_IN_VIEW, n_observed_curves=1, map_tested=16, map_agreement=0.0)
+
+
+def test_leaving_the_map_as_the_beams_go_through_its_last_walls_is_a_kidnap() -> None:
+    assert view_left_refuted(LEFT_REFUTED) and not does_not_associate(LEFT_REFUTED)
+    assert run([GOOD] * 5 + [LEFT_REFUTED] * CONFIRM_SCANS) == [4 + CONFIRM_SCANS]
+    # leaving the map while its last walls are confirmed, or too few tested, or after a view
+    # that did not agree (a drifting estimate), is not
+    assert run([GOOD] * 5 + [replace(LEFT_REFUTED, map_agreement=0.9)] * 20) == []
+    assert run([GOOD] * 5 + [replace(LEFT_REFUTED, map_tested=5)] * 20) == []
+    assert run([replace(GOOD, map_agreement=0.5)] * 5 + [LEFT_REFUTED] * 20) == []
 
 
 def test_steps_without_localization_neither_count_nor_reset() -> None:

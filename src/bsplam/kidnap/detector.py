@@ -31,8 +31,10 @@ Beyond the paper, so that full runs without a kidnap never trip it:
   when most points lie off the map and the beams contradict much of the map in view;
 - the view contradicts the map (`view_contradicted`, the correction applied or refused): the scan
   fits some map walls (a parallel corridor, a look-alike room, or the true place too far away for
-  a correction) but its beams pass through much of the rest of the map in view.
-  It counts as a non-associating scan only inside a run begun right after a tracking scan whose
+  a correction) but its beams pass through much of the rest of the map in view; or, with too
+  little of the map in view to correct against, the beams pass through what there is
+  (`view_left_refuted`: a robot carried away just as it leaves the mapped part).
+  Either counts as a non-associating scan only inside a run begun right after a tracking scan whose
   view agreed (a jump of the agreement, not a slow slide of a drifting estimate), and it begins
   such a run only when the correction stayed small: a snap of the estimate onto look-alike walls
   nearby also contradicts the view (office, no kidnap: 0.37 m, 0.68-0.71 for 3 scans, then back),
@@ -44,7 +46,7 @@ Beyond the paper, so that full runs without a kidnap never trip it:
   go through most of the map in view at the prediction (`refutes_unseen`): a robot carried into
   open space sees none of the walls its map puts within the laser's reach.
 Never declared otherwise in open space, or with nothing to match against (an empty map, no map
-curve in view): the localization quality says so (`nothing_to_match`).
+curve in view, no tested sample refuted): the localization quality says so (`nothing_to_match`).
 """
 
 from __future__ import annotations
@@ -84,6 +86,8 @@ CONTRADICTED_VIEW = 0.7  # a scan whose beams confirm < 70 % of the map in view 
 CONTRADICTED_MIN_TESTED = 40  # ... judged on ≥ 40 tested map samples (4 m of wall; 49-128 there)
 CONTRADICTED_MIN_CURVES = 2  # ... and ≥ 2 observed curves (one arc sliding along a mapped arc in
 # the curves world contradicts its view without a kidnap)
+LEFT_MIN_TESTED = 10  # a view with too little of the map to correct against (< 20 samples in
+# view: NO_OVERLAP) counts as refuted when ≥ 10 tested samples (1 m of wall) confirm < REFUTED_VIEW
 JUMP_M = 0.3  # [m] one-step position correction from tracking onto a poor fit: a kidnap sign
 # (0.49 m onto 41 % of the points after an office kidnap; ≤ 0.09 m per step over nine 6000-step
 # runs without one, bar one 0.37-0.43 m snap and back that kept 84-90 % of the points on the map)
@@ -142,6 +146,21 @@ def view_contradicted(q: QualityLike) -> bool:
         q.n_observed_curves >= CONTRADICTED_MIN_CURVES
         and q.map_tested >= CONTRADICTED_MIN_TESTED
         and q.map_agreement < CONTRADICTED_VIEW
+    )
+
+
+def view_left_refuted(q: QualityLike) -> bool:
+    """True when a scan with curves has too little of the map in view to correct against
+    (`nothing_to_match`), yet its beams go through what there is (a scan without curves is
+    `refutes_unseen`'s, judged on more samples): rotunda seed 1, carried at step 600 from the end
+    of a mapped corridor into a round hall, had 16, 14, 14 map samples in view, none confirmed,
+    and the hall's arc was mapped at the corridor's end 17 scans later, where the next scans then
+    fitted it."""
+    return (
+        q.nothing_to_match
+        and q.n_observed_curves > 0
+        and q.map_tested >= LEFT_MIN_TESTED
+        and q.map_agreement < REFUTED_VIEW
     )
 
 
@@ -206,7 +225,7 @@ class KidnapDetector:
         # the estimate onto a good fit, the localization moved, not the robot; and only right
         # after a view that agreed: a map wrong in view is no kidnap (lirmm's drifted east half,
         # tracked at 0.99 of the points with 0.47-0.54 agreement, then one refused correction)
-        contradicted = view_contradicted(quality) and (
+        contradicted = (view_contradicted(quality) or view_left_refuted(quality)) and (
             self.suspect_count > 0 or (self._agreeing and not moved)
         )
         if lost or contradicted:
