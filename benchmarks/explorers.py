@@ -22,9 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bsplam.exploration.frontier import FrontierExplorer, FrontierParams
-from bsplam.exploration.srt import SRTExplorer, SRTParams
 from bsplam.io.worldfile import load_world
+from bsplam.pipeline.run import make_explorer as pipeline_explorer
 from bsplam.sim.freespace import free_space
 from bsplam.sim.laser import Laser
 from bsplam.sim.robot import SimRobot
@@ -53,11 +52,10 @@ class Result:
 
 
 def make_explorer(kind: str, world: World, rng: np.random.Generator):  # noqa: ANN201
-    if kind == "srt":
-        return SRTExplorer(world.robot, SRTParams.for_laser(world.laser), rng)
-    if kind == "frontier":
-        return FrontierExplorer(world.robot, FrontierParams(), rng)
-    raise SystemExit(f"unknown explorer {kind!r}: expected srt or frontier")
+    """The pipeline's explorer of that kind (the SRT's parameters fitted to the world's laser)."""
+    if kind not in ("srt", "frontier"):
+        raise SystemExit(f"unknown explorer {kind!r}: expected srt or frontier")
+    return pipeline_explorer(kind, world, rng)
 
 
 def run(world: World, kind: str, seed: int, max_steps: int) -> Result:
